@@ -24,7 +24,7 @@ from drivers.backend import JointSpec
 
 from .agent import AgentModel
 from .catalog import Catalog
-from .ik import look_at, swivel_pole, two_bone
+from .ik import look_at, swivel_direction, two_bone
 from .motion import Motion, Motions
 from .par import PAR
 from .resources import Resource
@@ -119,9 +119,16 @@ class BodyAnimation:
         forearm = skeleton.joints[arm["l"][3]].offset_m
         hand = skeleton.sites["l_hand"][1]
         self._upper_m = float(np.linalg.norm(skeleton.joints[arm["l"][2]].offset_m))
-        sites = {h.site(k, side) for m in motions.by_action if (h := m.hand) for k in range(len(h.sites)) for side in "lr"}
-        self._framed_joints = tuple({skeleton.sites[s][0] for s in sites}
-                                    | {j("head"), self._top, *(arm[s][1] for s in "lr")})
+        # The body frames an action needs, per (action, side): for a look, the head and the top of the spine;
+        # for a hand, its keys' segments, the top of the spine and the arm's shoulder (fk adds the ancestors).
+        self._frames: dict[tuple[int, str], set[int]] = {}
+        for a, m in enumerate(motions.by_action):
+            look = {j("head"), self._top} if m.look is not None else set()
+            self._frames[a, ""] = look
+            for side in "lr":
+                held = {skeleton.sites[m.hand.site(k, side)][0] for k in range(len(m.hand.sites))} \
+                    | {self._top, arm[side][1]} if m.hand is not None else set()
+                self._frames[a, side] = look | held
         self._lower_m = float(np.linalg.norm(forearm) + np.linalg.norm(hand))
 
     def start(self, par: PAR) -> None:
@@ -151,12 +158,15 @@ class BodyAnimation:
         weight = np.zeros_like(q_walk)
         completed = []
         framed = []  # (action index, group) needing body frames: look-at and hand goals
+        frames: set[int] = set()  # the joints whose frames they need
+        active = False
         for a, group in enumerate(self.running):
             if not group.members:
                 continue
             completed += group.pop_done(t_s)
             if not group.members:
                 continue
+            active = True
             motion = self.motions.by_action[a]
             agents, duration = group.agents, group.duration_s
             tau = t_s - group.start_s
@@ -165,29 +175,33 @@ class BodyAnimation:
             if motion.head_rad is not None:
                 pitch, yaw = motion.head_rad
                 self._set_head(q_act, agents, np.full(len(agents), pitch), np.full(len(agents), yaw))
-                weight[np.ix_(agents, self._head_dofs)] = w[:, None]
+                weight[agents[:, None], self._head_dofs] = w[:, None]
             if motion.torso_yaw_rad is not None:
                 turn = np.where(group.sides == "r", 1.0, -1.0) * motion.torso_yaw_rad
-                q_act[np.ix_(agents, self._torso_yaw)] += turn[:, None] / len(self._torso_yaw)
-                weight[np.ix_(agents, self._torso_dofs)] = w[:, None]
+                q_act[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
+                weight[agents[:, None], self._torso_dofs] = w[:, None]
             if motion.look is not None or motion.hand is not None:
                 framed.append((motion, group, agents, w, tau, duration))
+                frames.update(*(self._frames[a, side] for side in set(group.sides.tolist())))
         if framed:
             q_mix = q_walk + weight * (q_act - q_walk)
-            need = np.unique(np.concatenate([f[2] for f in framed]))
-            rot, pos = self.sk.fk(q_mix[need], self.walk.root_m[need], self.walk.heading_rad[need], self._framed_joints)
+            need = framed[0][2] if len(framed) == 1 else np.unique(np.concatenate([f[2] for f in framed]))
+            rot, pos = self.sk.fk(q_mix[need], self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
             row = np.full(self.agents.n, -1)
             row[need] = np.arange(len(need))
             for motion, group, agents, w, tau, duration in framed:
                 r = row[agents]  # rows of this group's agents in rot and pos
                 if motion.look is not None:
                     self._look(q_act, group, agents, tau, duration, rot, pos, r)
-                    weight[np.ix_(agents, self._head_dofs)] = w[:, None]
+                    weight[agents[:, None], self._head_dofs] = w[:, None]
                 if motion.hand is not None:
                     self._hand(motion, q_act, weight, group.sides, agents, w, tau, rot, pos, r)
-        q = q_act - q_walk  # q_walk + weight * (q_act - q_walk), in place
-        q *= weight
-        q += q_walk
+        if active:
+            q = q_act - q_walk  # q_walk + weight * (q_act - q_walk), in place
+            q *= weight
+            q += q_walk
+        else:
+            q = q_walk
         # np.clip, without its wrapper's overhead or temporaries
         np.minimum(np.maximum(q, self._lo, out=q), self._hi, out=q)
         if self.previous is not None:
@@ -237,7 +251,7 @@ class BodyAnimation:
             rows = np.arange(mine.sum())
             a = sol[first[mine], rows]
             b = sol[second[mine], rows]
-            idx = np.ix_(agents[mine], self._arm_dofs[side])
+            idx = agents[mine][:, None], self._arm_dofs[side]
             q[idx] = a + blend[mine][:, None] * (b - a)
             weight[idx] = w[mine][:, None]
 
@@ -259,8 +273,8 @@ class BodyAnimation:
         root = per_key(pos[r, shoulder])
         top = rot[r, self._top]
         out = top[:, :, 1] * (1.0 if side == "l" else -1.0)
-        pole = swivel_pole(root, goal, per_key(-top[:, :, 2]), per_key(out), hand.swivel_rad)
-        upper_world, flex = two_bone(root, goal, pole, self._upper_m, self._lower_m, bend=1.0)
+        toward = swivel_direction(root, goal, per_key(-top[:, :, 2]), per_key(out), hand.swivel_rad)
+        upper_world, flex = two_bone(root, goal, toward, self._upper_m, self._lower_m, bend=1.0)
         sj = sk.joints[shoulder]
         sd = list(sj.dofs)
         local = (np.swapaxes(rot[r, clavicle], 1, 2) @ upper_world.reshape(n_keys, k, 3, 3)).reshape(-1, 3, 3)

@@ -32,6 +32,10 @@ class Joint:
     axes: tuple[int, ...]     # principal axis of each DOF: 0 x, 1 y, 2 z
     signs: tuple[float, ...]  # +1 or -1 per DOF: a positive angle rotates about sign * axis
 
+    @cached_property
+    def sign_array(self) -> np.ndarray:
+        return np.array(self.signs)
+
 
 @dataclass(frozen=True)
 class Skeleton:
@@ -87,7 +91,7 @@ class Skeleton:
         """
         n = q_rad.shape[0]
         n_joints = len(self.joints)
-        wanted = self.ancestors(only) if only is not None else list(range(n_joints))
+        wanted = self._wanted(only)
         # Structure of arrays (3, 3, n) inside: batched 3x3 products as einsum over the
         # agent axis are several times faster than numpy's stacked matmul.
         rot_s = np.empty((n_joints, 3, 3, n))
@@ -95,42 +99,93 @@ class Skeleton:
         c, s = cos_sin(root_yaw_rad)
         heading = np.zeros((3, 3, n))
         heading[0, 0], heading[0, 1], heading[1, 0], heading[1, 1], heading[2, 2] = c, -s, s, c, 1.0
-        q_t = q_rad.T
-        # Which joint's local rotation each joint uses: spine joints often carry the same angles
-        # as the one below (a group's rotation spread evenly), and then share its rotation.
+        q_t = q_rad.T * self._dof_signs  # (n_dofs, n): each DOF's angle about its principal axis
+        # A joint turning about the same axes by the same angles as its parent shares the parent's
+        # local rotation: spine joints carry a group's rotation spread evenly.
+        same = [False] * n_joints
+        child_rows, parent_rows, starts, candidates = self._sharing
+        if candidates:
+            equal = np.logical_and.reduceat((q_t[child_rows] == q_t[parent_rows]).all(axis=1), starts)
+            for j, e in zip(candidates, equal.tolist()):
+                same[j] = e
         source: dict[int, int] = {}
-        previous, previous_j = None, -1
         for j in wanted:
-            angles = q_t[self._fk_rows[j]]
-            kind = (self.joints[j].axes, self.joints[j].signs)
-            same = previous is not None and kind == (self.joints[previous_j].axes, self.joints[previous_j].signs) \
-                and (previous == angles).all()
-            source[j] = source[previous_j] if same else j
-            previous, previous_j = angles, j
-        # The distinct local rotations, in one closed-form evaluation per (axes, signs) kind.
-        kinds: dict[tuple, list[int]] = {}
+            source[j] = source[self.joints[j].parent] if same[j] else j
+        # The distinct local rotations, in one closed-form evaluation per kind (axes).
+        kinds: dict[tuple[int, ...], list[int]] = {}
         for j in dict.fromkeys(source.values()):
-            kinds.setdefault((self.joints[j].axes, self.joints[j].signs), []).append(j)
+            kinds.setdefault(self.joints[j].axes, []).append(j)
         locals_ = {}
-        for members in kinds.values():
+        for axes, members in kinds.items():
             angles = np.concatenate([q_t[self._fk_rows[j]] for j in members], axis=1) if len(members) > 1 \
                 else q_t[self._fk_rows[members[0]]]
-            stacked = np.array(_entries(self.joints[members[0]], angles)).reshape(3, 3, len(members), n)
+            stacked = np.array(_entries(axes, angles)).reshape(3, 3, len(members), n)
             for g, j in enumerate(members):
                 locals_[j] = stacked[:, :, g]
-        for j in wanted:
-            joint = self.joints[j]
-            local = locals_[source[j]]
-            if joint.parent < 0:
-                np.einsum("ijn,jkn->ikn", heading, local, out=rot_s[j])
-                pos_s[j] = root_pos_m.T
+        for run in self._runs(wanted, same):
+            first, j0, k = self.joints[run[0]], run[0], len(run)
+            local = locals_[source[j0]]
+            parent = heading if first.parent < 0 else rot_s[first.parent]
+            np.einsum("ijn,jkn->ikn", parent, local, out=rot_s[j0])
+            for j in run[1:]:
+                np.einsum("ijn,jkn->ikn", rot_s[j - 1], local, out=rot_s[j])
+            if first.parent < 0:
+                pos_s[j0] = root_pos_m.T
             else:
-                parent = rot_s[joint.parent]
-                np.einsum("ijn,jkn->ikn", parent, local, out=rot_s[j])
-                np.einsum("ijn,j->in", parent, joint.offset_m, out=pos_s[j])
-                pos_s[j] += pos_s[joint.parent]
+                np.einsum("ijn,j->in", parent, first.offset_m, out=pos_s[j0])
+                pos_s[j0] += pos_s[first.parent]
+            if k > 1:  # the chain's later joints are offset alike: all their steps in one product, then a running sum
+                steps = np.einsum("mijn,j->min", rot_s[j0: j0 + k - 1], self.joints[run[1]].offset_m)
+                for e, j in enumerate(run[1:]):  # not np.cumsum: along axis 0 it is ~15x slower at large n
+                    np.add(pos_s[j - 1], steps[e], out=pos_s[j])
         # Views in the (n, n_joints, ...) layout callers index by agent; no copy.
-        return np.moveaxis(rot_s, -1, 0), np.moveaxis(pos_s, -1, 0)
+        return rot_s.transpose(3, 0, 1, 2), pos_s.transpose(2, 0, 1)
+
+    def _runs(self, wanted: list[int], same: list[bool]) -> list[list[int]]:
+        """``wanted`` cut into chains: each joint after a chain's first is the previous one's child (and
+        next index), shares its local rotation (``same``) and, after the second, its offset (the spine):
+        fk sums a chain's positions in one go."""
+        runs: list[list[int]] = []
+        for j in wanted:
+            run = runs[-1] if runs else None
+            if run and same[j] and self.joints[j].parent == run[-1] == j - 1 \
+                    and (len(run) < 2 or self._same_offset_as_parent[j]):
+                run.append(j)
+            else:
+                runs.append([j])
+        return runs
+
+    def _wanted(self, only: tuple[int, ...] | None) -> list[int]:
+        if only not in self._wanted_cache:
+            self._wanted_cache[only] = self.ancestors(only) if only is not None else list(range(len(self.joints)))
+        return self._wanted_cache[only]
+
+    @cached_property
+    def _wanted_cache(self) -> dict[tuple[int, ...] | None, list[int]]:
+        return {}
+
+    @cached_property
+    def _dof_signs(self) -> np.ndarray:
+        """(n_dofs, 1): the sign of each DOF's axis."""
+        return np.array([joint.signs[k] for joint in self.joints for k in range(len(joint.dofs))])[:, None]
+
+    @cached_property
+    def _sharing(self) -> tuple[list[int], list[int], list[int], list[int]]:
+        """The joints that turn about the same axes as their parent (candidates to share its rotation):
+        their DOF rows, their parents' DOF rows, where each joint's rows start, and the joints."""
+        child, parent, starts, candidates = [], [], [], []
+        for j, joint in enumerate(self.joints):
+            if joint.parent >= 0 and joint.axes == self.joints[joint.parent].axes:
+                starts.append(len(child))
+                candidates.append(j)
+                child += joint.dofs
+                parent += self.joints[joint.parent].dofs
+        return child, parent, starts, candidates
+
+    @cached_property
+    def _same_offset_as_parent(self) -> list[bool]:
+        return [j.parent >= 0 and bool(np.array_equal(j.offset_m, self.joints[j.parent].offset_m))
+                for j in self.joints]
 
     @cached_property
     def _fk_rows(self) -> list[slice | list[int]]:
@@ -177,16 +232,16 @@ def cos_sin(angle_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def rotation(joint: Joint, angles_rad: np.ndarray) -> np.ndarray:
     """Local rotations (n, 3, 3) of a joint from its DOF angles (n, n_dofs_of_joint)."""
-    return np.array(_entries(joint, angles_rad.T)).T.reshape(len(angles_rad), 3, 3)
+    return np.array(_entries(joint.axes, (angles_rad * joint.sign_array).T)).T.reshape(len(angles_rad), 3, 3)
 
 
-def _entries(joint: Joint, angles_rad: np.ndarray) -> list[np.ndarray]:
-    """The 9 entries (row-major, each (n,)) of the joint's local rotation, from its DOF angles
-    given DOF-major (n_dofs_of_joint, n): the composition R_a R_b R_c in closed form."""
-    axes, n_dofs = joint.axes, len(joint.axes)
+def _entries(axes: tuple[int, ...], angles_rad: np.ndarray) -> list[np.ndarray]:
+    """The 9 entries (row-major, each (n,)) of the rotation R_a R_b R_c about the principal
+    ``axes``, from the signed angles given DOF-major (n_dofs_of_joint, n), in closed form."""
+    n_dofs = len(axes)
     if n_dofs == 1:
         axis = axes[0]
-        c, s = cos_sin(joint.signs[0] * angles_rad[0])
+        c, s = cos_sin(angles_rad[0])
         zero, one = np.zeros_like(c), np.ones_like(c)
         out = [zero] * 9
         i, k = (axis + 1) % 3, (axis + 2) % 3
@@ -197,7 +252,7 @@ def _entries(joint: Joint, angles_rad: np.ndarray) -> list[np.ndarray]:
     # R_i R_j R_k = P (R_x R_y R_z) P^T for the permutation P: e0 -> e_i, e1 -> e_j, e2 -> e_k;
     # an odd P (a left-handed relabelling) reverses every angle.
     parity = 1.0 if (order[1] - order[0]) % 3 == 1 else -1.0
-    c, s = cos_sin(angles_rad * np.array(joint.signs)[:, None])
+    c, s = cos_sin(angles_rad)
     s = s * parity
     if n_dofs == 2:
         ca, cb = c
@@ -233,8 +288,8 @@ def joint_angles(joint: Joint, rot: np.ndarray, lower_rad: np.ndarray, upper_rad
     axes = list(joint.axes)
     first = euler(rot, tuple(axes + [a for a in range(3) if a not in axes]))
     if len(axes) < 3:
-        return np.minimum(np.maximum(first[:, : len(axes)] * np.array(joint.signs), lower_rad), upper_rad)
-    signs = np.array(joint.signs)
+        return np.minimum(np.maximum(first[:, : len(axes)] * joint.sign_array, lower_rad), upper_rad)
+    signs = joint.sign_array
     second = first + _HALF_TURN_AC
     second[:, 1] = np.pi - first[:, 1]
     second = _wrap(second)
@@ -242,8 +297,7 @@ def joint_angles(joint: Joint, rot: np.ndarray, lower_rad: np.ndarray, upper_rad
     for candidate in (first * signs, second * signs):
         # np.minimum/np.maximum: np.clip's Python wrapper costs more than the work at small n.
         clipped = np.minimum(np.maximum(candidate, lower_rad), upper_rad)
-        miss = np.abs(candidate - clipped)  # how far outside the limits, per DOF
-        excess = np.add.reduce(miss, axis=1)
+        excess = np.add.reduce(np.abs(candidate - clipped), axis=1)  # how far outside the limits, summed
         if best is None:
             best, least = clipped, excess
         else:
@@ -269,15 +323,16 @@ def fractional(rot: np.ndarray, power: float) -> np.ndarray:
     trace = rot[:, 0, 0] + rot[:, 1, 1] + rot[:, 2, 2]
     angle = np.arccos(np.minimum(np.maximum((trace - 1.0) / 2.0, -1.0), 1.0))
     axis = rot[:, _AXIS_ROWS, _AXIS_COLS] - rot[:, _AXIS_COLS, _AXIS_ROWS]  # (r21 - r12, r02 - r20, r10 - r01)
-    axis = axis / np.maximum(np.sqrt(np.sum(axis * axis, axis=1)), 1e-12)[:, None]
+    axis = axis / np.maximum(np.sqrt(np.einsum("ni,ni->n", axis, axis)), 1e-12)[:, None]
     theta = angle * power
     kx = axis[:, _SKEW_INDEX] * _SKEW_SIGN  # the cross-product matrix of axis
-    # kx @ kx = a a^T - |a|^2 I for the cross-product matrix of a, without a stacked matmul.
-    kx2 = axis[:, :, None] * axis[:, None, :] - np.sum(axis * axis, axis=1)[:, None, None] * np.eye(3)
+    # kx @ kx = a a^T - |a|^2 I for the cross-product matrix of a (|a| is 1, or 0 for no rotation).
+    kx2 = axis[:, :, None] * axis[:, None, :] - np.einsum("ni,ni->n", axis, axis)[:, None, None] * _EYE
     c, s = cos_sin(theta)
-    return np.eye(3) + s[:, None, None] * kx + (1 - c)[:, None, None] * kx2
+    return _EYE + s[:, None, None] * kx + (1 - c)[:, None, None] * kx2
 
 
+_EYE = np.eye(3)
 _AXIS_ROWS, _AXIS_COLS = np.array([2, 0, 1]), np.array([1, 2, 0])
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
 _SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])

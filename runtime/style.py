@@ -9,6 +9,7 @@ style is the barycenter of the style files weighted by its emotions
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,19 +36,25 @@ class Styles:
     curves: np.ndarray
 
     def blend(self, weights: np.ndarray) -> Styles:
-        """Per-agent styles from barycentric weights (n_agents, n_styles)."""
-        curves = (weights @ self.curves.reshape(len(self.curves), -1)).reshape(len(weights), *self.curves.shape[1:])
-        return Styles(weights @ self.gait, weights @ self.posture, curves)
+        """Per-agent styles from barycentric weights (n_agents, n_styles), in one product."""
+        mixed = weights @ self._flat
+        g, p = self.gait.shape[1], self.posture.shape[1]
+        return Styles(mixed[:, :g], mixed[:, g: g + p], mixed[:, g + p:].reshape(len(weights), *self.curves.shape[1:]))
+
+    @cached_property
+    def _flat(self) -> np.ndarray:
+        """(n_styles, all numbers): gait, posture and curves side by side."""
+        return np.hstack([self.gait, self.posture, self.curves.reshape(len(self.curves), -1)])
 
     def gait_value(self, name: str) -> np.ndarray:
         return self.gait[..., GAIT.index(name)]
 
 
-def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float = 0.0) -> np.ndarray:
-    """R(t) for every style DOF: curves (n, 11, 5), t (n,) -> (n, 11) radians."""
+def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0) -> np.ndarray:
+    """R(t) for every style DOF: curves (n, k, 5), t (n,) -> (n, k) radians; shift_rad: scalar or (k,)."""
     A, a, b, p, B = curves.transpose(2, 0, 1)
     s = cos_sin(a * t[:, None] + b + shift_rad)[1]
-    return A * np.sign(s) * np.abs(s) ** p + B
+    return A * np.copysign(np.abs(s) ** p, s) + B
 
 
 def load_styles() -> Styles:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from runtime.agent import STYLES, AgentModel, load_physiology, load_preset
 from runtime.animation import BodyAnimation
 from runtime.catalog import load_catalog
-from runtime.ik import swivel_pole, two_bone
+from runtime.ik import swivel_direction, two_bone
 from runtime.motion import load_motions
 from runtime.par import PAR, QueueName
 from runtime.resources import Resource
@@ -79,8 +79,8 @@ def test_arm_ik_reaches_sampled_goals_within_limits() -> None:
     for swivel in np.linspace(-1.5, 2.5, 9):  # the swivel that the original pose had is one of many
         solved = q.copy()
         top = rot[:, SK.upper_spine[-1]]
-        pole = swivel_pole(pos[:, sh], goal, -top[:, :, 2], top[:, :, 1], np.full(n, swivel))
-        upper, flex = two_bone(pos[:, sh], goal, pole, anim._upper_m, anim._lower_m, bend=1.0)
+        toward = swivel_direction(pos[:, sh], goal, -top[:, :, 2], top[:, :, 1], np.full(n, swivel))
+        upper, flex = two_bone(pos[:, sh], goal, toward, anim._upper_m, anim._lower_m, bend=1.0)
         d = list(SK.joints[sh].dofs)
         solved[:, d] = joint_angles(SK.joints[sh], np.swapaxes(rot[:, SK.joint("l_clavicle")], 1, 2) @ upper,
                                     SK.lower_rad[d], SK.upper_rad[d])
