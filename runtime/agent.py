@@ -32,7 +32,7 @@ ROLES = ("walking", "speaking", "listening")
 PARAMETERS = EMOTIONS + PHYSIOLOGY + ("speaking", "listening")
 STYLES = ("neutral", "happy", "sad", "angry", "worried")  # walking styles (configs/styles/): neutral + one per emotion
 COLUMN = {name: i for i, name in enumerate(PARAMETERS)}
-_EMOTION_COLUMNS = [COLUMN[e] for e in EMOTIONS]
+EMOTION_COLUMNS = [COLUMN[e] for e in EMOTIONS]  # of AgentModel.params
 
 
 @dataclass(frozen=True)
@@ -200,7 +200,7 @@ class AgentModel:
 
         When emotions sum above 1 they are normalised and neutral gets nothing.
         """
-        emotions = self.params[:, _EMOTION_COLUMNS]
+        emotions = self.params[:, EMOTION_COLUMNS]
         total = emotions.sum(axis=1, keepdims=True)
         scale = np.where(total > 1.0, 1.0 / np.maximum(total, 1e-12), 1.0)
         emotions = emotions * scale

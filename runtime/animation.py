@@ -22,7 +22,7 @@ import numpy as np
 
 from drivers.backend import JointSpec
 
-from .agent import AgentModel
+from .agent import EMOTION_COLUMNS, AgentModel
 from .catalog import Catalog
 from .ik import look_at, swivel_direction, two_bone
 from .motion import Motion, Motions
@@ -107,11 +107,14 @@ class BodyAnimation:
         self.walk = Walk(skeleton, agents.n, start_m, heading_rad)
         self.running = [_Group() for _ in catalog.actions]  # per action
         self.previous: np.ndarray | None = None
+        self._emotions = np.full((agents.n, len(EMOTION_COLUMNS)), np.nan)  # those self._style was blended for
+        self._style = styles
         j = skeleton.joint
         arm = {s: (j(f"{s}_clavicle"), j(f"{s}_shoulder"), j(f"{s}_elbow"), j(f"{s}_wrist")) for s in "lr"}
         self._arm_dofs = {s: skeleton.dof_indices(arm[s][1:]) for s in "lr"}  # the clavicle keeps walking
         self._arm = arm
         self._head_dofs = skeleton.dof_indices((j("neck"), j("head")))
+        self._head_pose_dofs = [skeleton.dof(f"{joint}_{dof}") for joint in ("neck", "head") for dof in ("pitch", "yaw", "roll")]
         self._torso_dofs = skeleton.dof_indices(skeleton.upper_spine)
         self._torso_yaw = skeleton.dof_indices(skeleton.upper_spine, "yaw")
         self._top = skeleton.upper_spine[-1]
@@ -151,7 +154,10 @@ class BodyAnimation:
 
     def pose(self, t_s: float, dt_s: float) -> tuple[np.ndarray, list[PAR]]:
         """Joint targets (n_agents, n_dofs) rad and the PARs completed this tick."""
-        style = self.styles.blend(self.agents.style_weights())
+        emotions = self.agents.params[:, EMOTION_COLUMNS]
+        if not (emotions == self._emotions).all():  # reblend only when some agent's emotions changed
+            self._style, self._emotions = self.styles.blend(self.agents.style_weights()), emotions
+        style = self._style
         self.walk.advance(dt_s, style)
         q_walk = self.walk.pose(style)
         q_act = q_walk.copy()
@@ -174,7 +180,7 @@ class BodyAnimation:
             w = _ramp(np.minimum(tau, duration - tau) / ramp_s)  # up, hold at 1, down before the end
             if motion.head_rad is not None:
                 pitch, yaw = motion.head_rad
-                self._set_head(q_act, agents, np.full(len(agents), pitch), np.full(len(agents), yaw))
+                self._set_head(q_act, agents, pitch, yaw)
                 weight[agents[:, None], self._head_dofs] = w[:, None]
             if motion.torso_yaw_rad is not None:
                 turn = np.where(group.sides == "r", 1.0, -1.0) * motion.torso_yaw_rad
@@ -211,11 +217,11 @@ class BodyAnimation:
         return q, completed
 
     def _set_head(self, q: np.ndarray, agents: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> None:
-        d = self.sk.dof
-        for joint, share in (("neck", _NECK_SHARE), ("head", 1 - _NECK_SHARE)):
-            q[agents, d(f"{joint}_pitch")] = share * pitch
-            q[agents, d(f"{joint}_yaw")] = share * yaw
-            q[agents, d(f"{joint}_roll")] = 0.0
+        """Pitch and yaw (each (k,) or a number) shared by the neck and the head, no roll."""
+        pose = np.zeros((len(agents), 6))  # neck and head, each: pitch, yaw, roll
+        pose[:, 0], pose[:, 1] = _NECK_SHARE * pitch, _NECK_SHARE * yaw
+        pose[:, 3], pose[:, 4] = (1 - _NECK_SHARE) * pitch, (1 - _NECK_SHARE) * yaw
+        q[agents[:, None], self._head_pose_dofs] = pose
 
     def _look(self, q: np.ndarray, group: _Group, agents: np.ndarray, tau: np.ndarray,
               duration: np.ndarray, rot: np.ndarray, pos: np.ndarray, r: np.ndarray) -> None:

@@ -121,7 +121,7 @@ class Walk:
         leg_m = (self.thigh_m + self.shank_m) * (1 - knee_bend)
         along = np.einsum("ni,ni->n", self.root_xy - stance_xy, fwd)
         self.root_z = self.ankle_height_m + np.sqrt(np.maximum(leg_m ** 2 - along ** 2, 0.25 * leg_m ** 2))
-        self.root_m = np.column_stack([self.root_xy, self.root_z])
+        self.root_m = np.concatenate([self.root_xy, self.root_z[:, None]], axis=1)
 
     def ankles_m(self) -> np.ndarray:
         """Ankle goals (n, 2, 3) world: the feet on the ground, the swing foot lifted."""
