@@ -8,7 +8,7 @@ puppet's default 240 Hz physics and at the lower rates a scene may choose (the s
 uses 120 Hz); the stance-foot slip measured in the same run is printed beside. Rendering:
 ER_TINY_RENDERER frames of the sidewalk scene with 6 pedestrians, at 320x240 and 640x480.
 Aims: one puppet at 5x real time or faster including the runtime; 10 puppets at real time
-or faster.
+or faster. The bare physics step is timed too: it bounds what any runtime can reach.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported (pybullet imports it too)
+import pybullet as pb  # noqa: E402
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from helpers import make_runtime  # noqa: E402
 
@@ -51,6 +53,24 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float) -> tuple[float
     return ticks * rt.period_s / wall, f"{1000 * slip.mean_m_s:.1f} mm/s"
 
 
+def physics_step_s(n: int, steps: int = 400) -> float:
+    """Wall time of one bare pybullet step for n puppets holding a walking pose (no runtime, no Python
+    per step): the ceiling every simulated-seconds figure above sits under."""
+    rt = make_runtime("neutral", n, seed=1, rate_hz=30.0, animated=True)
+    backend = SimBackend(scene="sidewalk")
+    backend.open(rt.animation.joints, n, rt.period_s)
+    rt.backend = backend
+    try:
+        for _ in range(WARMUP_TICKS):
+            rt.tick()
+        start = time.perf_counter()
+        for _ in range(steps):
+            pb.stepSimulation(physicsClientId=backend.client)
+        return (time.perf_counter() - start) / steps
+    finally:
+        backend.close()
+
+
 def frames_per_second(size_px: tuple[int, int]) -> float:
     rt = make_runtime("neutral", 6, seed=1, rate_hz=30.0, animated=True)
     backend = SimBackend(scene="sidewalk")
@@ -76,6 +96,11 @@ def main() -> None:
         for hz in PHYSICS_HZ:
             speed, slip = simulated_per_wall(n, hz, seconds)
             print(f"{n:>8}{hz:>12}{speed:>16.2f}{slip:>18}", flush=True)
+    print("physics alone: one pybullet step (88 POSITION_CONTROL motors per puppet)")
+    for n in (1, 10):
+        step = physics_step_s(n)
+        print(f"{n:>8} puppet(s): {step * 1e6:8.0f} us per step; at 240 Hz at most "
+              f"{1 / (240 * step):.2f} simulated s per wall s before any runtime work", flush=True)
     print("rendering: ER_TINY_RENDERER, sidewalk scene, 6 pedestrians")
     print(f"{'size':>10}{'frames/s':>10}")
     for size in ((320, 240), (640, 480)):

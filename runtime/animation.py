@@ -114,7 +114,8 @@ class BodyAnimation:
         self._arm_dofs = {s: skeleton.dof_indices(arm[s][1:]) for s in "lr"}  # the clavicle keeps walking
         self._arm = arm
         self._head_dofs = skeleton.dof_indices((j("neck"), j("head")))
-        self._head_pose_dofs = [skeleton.dof(f"{joint}_{dof}") for joint in ("neck", "head") for dof in ("pitch", "yaw", "roll")]
+        self._head_pose_dofs = [skeleton.dof(f"{joint}_{dof}") for joint in ("neck", "head")
+                                for dof in ("pitch", "yaw", "roll")]
         self._torso_dofs = skeleton.dof_indices(skeleton.upper_spine)
         self._torso_yaw = skeleton.dof_indices(skeleton.upper_spine, "yaw")
         self._top = skeleton.upper_spine[-1]
@@ -192,7 +193,8 @@ class BodyAnimation:
         if framed:
             q_mix = q_walk + weight * (q_act - q_walk)
             need = framed[0][2] if len(framed) == 1 else np.unique(np.concatenate([f[2] for f in framed]))
-            rot, pos = self.sk.fk(q_mix[need], self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
+            rot, pos = self.sk.fk(q_mix[need], self.walk.root_m[need], self.walk.heading_rad[need],
+                                  tuple(sorted(frames)))
             row = np.full(self.agents.n, -1)
             row[need] = np.arange(len(need))
             for motion, group, agents, w, tau, duration in framed:

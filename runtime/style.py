@@ -46,9 +46,6 @@ class Styles:
         """(n_styles, all numbers): gait, posture and curves side by side."""
         return np.hstack([self.gait, self.posture, self.curves.reshape(len(self.curves), -1)])
 
-    def gait_value(self, name: str) -> np.ndarray:
-        return self.gait[..., GAIT.index(name)]
-
 
 def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0) -> np.ndarray:
     """R(t) for every style DOF: curves (n, k, 5), t (n,) -> (n, k) radians; shift_rad: scalar or (k,)."""

@@ -24,8 +24,9 @@ that vanish and come back, overload, overheating, input voltage.
 
 Known departures from real servos: Fast Sync/Bulk Read replies carry each servo's segment
 CRC over that segment only (the SDK never checks them) and are not byte-stuffed (see
-``_combined``); a servo missing from a fast read cuts the combined packet short; indirect addressing, Clear and the backup instructions are not
-emulated; a write of Torque Enable = 1 while a shutdown error is latched is ignored.
+``_combined``); a servo missing from a fast read cuts the combined packet short; indirect
+addressing, Clear and the backup instructions are not emulated; a write of Torque Enable = 1
+while a shutdown error is latched is ignored.
 """
 
 from __future__ import annotations
