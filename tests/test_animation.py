@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import make_runtime
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,7 +16,7 @@ from runtime.motion import load_motions
 from runtime.par import PAR, QueueName
 from runtime.resources import Resource
 from runtime.skeleton import joint_angles, load_body, local_rotation
-from runtime.style import STYLE_DOFS, curve, load_styles
+from runtime.style import GAIT, STYLE_DOFS, curve, load_styles
 from runtime.walk import Walk
 
 SK = load_body()
@@ -48,6 +49,34 @@ def test_fk_of_the_rest_pose_is_an_upright_adult() -> None:
     assert SK.site("crown", rot, pos)[0, 2] == pytest.approx(SK.height_m, abs=0.02)
     assert SK.site("l_hand", rot, pos)[0, 1] > 0 > SK.site("r_hand", rot, pos)[0, 1]
     assert SK.site("nose", rot, pos)[0, 0] > 0  # faces +x
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_fk_matches_a_joint_by_joint_product(shared: bool) -> None:
+    # fk shares equal local rotations and sums a spine chain's positions at once; a plain loop over the
+    # joints is the reference. shared: the spine groups (and the pelvis with them) carry equal angles.
+    rng = np.random.default_rng(3)
+    n = 4
+    q = rng.uniform(SK.lower_rad, SK.upper_rad, (n, len(SK.dofs)))
+    if shared:
+        for group in ((0, *SK.lower_spine), SK.upper_spine):
+            for j in group[1:]:
+                q[:, list(SK.joints[j].dofs)] = q[:, list(SK.joints[group[0]].dofs)]
+    root, yaw = rng.normal(size=(n, 3)), rng.uniform(-np.pi, np.pi, n)
+    rot, pos = SK.fk(q, root, yaw)
+    c, s = np.cos(yaw), np.sin(yaw)
+    heading = np.zeros((n, 3, 3))
+    heading[:, 0, 0], heading[:, 0, 1], heading[:, 1, 0], heading[:, 1, 1], heading[:, 2, 2] = c, -s, s, c, 1.0
+    want_rot, want_pos = {}, {}
+    for j, joint in enumerate(SK.joints):
+        if joint.parent < 0:
+            want_rot[j], want_pos[j] = heading @ local_rotation(joint, q), root
+        else:
+            parent = want_rot[joint.parent]
+            want_rot[j] = parent @ local_rotation(joint, q)
+            want_pos[j] = want_pos[joint.parent] + parent @ joint.offset_m
+        np.testing.assert_allclose(rot[:, j], want_rot[j], atol=1e-12)
+        np.testing.assert_allclose(pos[:, j], want_pos[j], atol=1e-12)
 
 
 def test_joint_angles_round_trip_every_joint() -> None:
@@ -182,6 +211,26 @@ def test_sad_walk_is_closed_and_slow_happy_and_angry_differ() -> None:
     assert sad["shoulders_forward"] > neutral["shoulders_forward"] + 0.02
     assert angry["elbow"] > neutral["elbow"] + 0.3 and angry["hand_out"] > neutral["hand_out"]
     assert happy["head_down"] < neutral["head_down"]
+
+
+def test_an_emotion_set_while_walking_restyles_the_walk_from_the_next_tick() -> None:
+    # The animation reblends styles only when emotions change: a change must never be missed.
+    rt = make_runtime("neutral", 2, seed=1, animated=True)
+    walk = rt.animation.walk
+    cadence = STYLE_FILES.gait[:, GAIT.index("cadence_hz")]
+
+    def cadence_hz() -> np.ndarray:  # measured from how far the gait phase moves in one tick
+        before = walk.phase.copy()
+        rt.tick()
+        return ((walk.phase - before) % 2.0) / rt.period_s
+
+    for _ in range(5):
+        rt.tick()
+    np.testing.assert_allclose(cadence_hz(), cadence[STYLES.index("neutral")], rtol=1e-9)
+    rt.agents.set(1, "sad", 1.0)
+    np.testing.assert_allclose(cadence_hz(), cadence[[STYLES.index("neutral"), STYLES.index("sad")]], rtol=1e-9)
+    rt.agents.set(1, "sad", 0.0)
+    np.testing.assert_allclose(cadence_hz(), cadence[STYLES.index("neutral")], rtol=1e-9)
 
 
 # -- actions and blending ----------------------------------------------------------------------
