@@ -58,6 +58,11 @@ def quick_rig(tmp_path: Path) -> Rig:
     return load_rig(rig_variant(tmp_path, edit, "quick"))
 
 
+def faults_but_watchdog(backend: DynamixelBackend) -> list:
+    """The backend's fault events without bus-watchdog re-arms, which any host stall over 100 ms adds."""
+    return [e for e in backend.fault_events() if e.kind != "watchdog"]
+
+
 class Opened:
     """An opened backend in rig joint space with its log, ticked at DT_S of wall-clock time."""
 
@@ -319,14 +324,14 @@ def test_a_vanishing_servo_is_quarantined_and_recovers(bus: EmulatedBus, quick_r
         bus.vanish(sid)
         rig.until(lambda: "l_elbow" in rig.backend.read().faults, rest(quick_rig))
         assert rig.backend.lost_resources() == Resource.LEFT_ARM
-        events = rig.backend.fault_events()
+        events = faults_but_watchdog(rig.backend)
         assert [(e.joint, e.kind, e.resources) for e in events] == [("l_elbow", "lost", Resource.LEFT_ARM)]
         # the rest keep running
         target = rest(quick_rig) + np.where(others, 0.1, 0.0)
         rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - target)[others] < 0.02)), target)
         bus.reappear(sid)
         rig.until(lambda: "l_elbow" not in rig.backend.read().faults, target)
-        assert [e.kind for e in rig.backend.fault_events()] == ["recovered"]
+        assert [e.kind for e in faults_but_watchdog(rig.backend)] == ["recovered"]
         assert rig.backend.lost_resources() == Resource(0) and bus.state(sid).torque_enabled
         target[elbow] = 0.6
         rig.until(lambda: abs(rig.backend.read().position_rad[0, elbow] - 0.6) < 0.02, target)
@@ -345,7 +350,7 @@ def test_overload_and_overheating_turn_that_servo_off(bus: EmulatedBus, quick_ri
             bus.set_temperature(neck.servo_id, 95.0)
         rig.until(lambda: "neck_pan" in rig.backend.read().faults, rest(quick_rig))
         assert kind in rig.backend.read().faults["neck_pan"]
-        assert [(e.joint, e.kind) for e in rig.backend.fault_events()] == [("neck_pan", kind)]
+        assert [(e.joint, e.kind) for e in faults_but_watchdog(rig.backend)] == [("neck_pan", kind)]
         assert rig.backend.lost_resources() == Resource.HEAD
         assert not bus.state(neck.servo_id).torque_enabled
         assert sum(torque(bus).values()) == len(quick_rig.joints) - 1
@@ -358,7 +363,7 @@ def test_input_voltage_is_reported_not_fatal(bus: EmulatedBus, quick_rig: Rig) -
     with Opened(bus, quick_rig) as rig:
         bus.set_input_voltage(3, 5.0)
         events: list = []
-        rig.until(lambda: bool(events.extend(rig.backend.fault_events()) or events), rest(quick_rig))
+        rig.until(lambda: bool(events.extend(faults_but_watchdog(rig.backend)) or events), rest(quick_rig))
         assert [(e.joint, e.kind) for e in events] == [("neck_pan", "input_voltage")]
         assert rig.backend.read().faults == {} and bus.state(3).torque_enabled
 

@@ -160,7 +160,8 @@ def test_a_faulted_servo_stops_its_resource_and_is_traced(tmp_path: Path) -> Non
             backend.close()
             rt.trace.close()
     _, events, _ = read_trace(tmp_path / "t.jsonl")
-    faults = [e for e in events if e["event"] == "fault"]
+    # A host stall longer than the bus watchdog (100 ms) adds a "watchdog" re-arm line: right, but not this fault.
+    faults = [e for e in events if e["event"] == "fault" and e["kind"] != "watchdog"]
     assert faults and faults[0]["kind"] == "overload" and faults[0]["joint"] == "neck_pan"
     assert faults[0]["resources"] == ["head"]
     head_starts = [e for e in events if e["event"] == "started" and "head" in e["resources"] and e["t"] > fault_t]
