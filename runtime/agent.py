@@ -135,9 +135,10 @@ class AgentModel:
         params = np.zeros((n, len(PARAMETERS)))
         dominant_right = np.zeros(n, dtype=bool)
         degree = np.zeros(n)
-        for name in {p.name for p in presets}:  # draw per preset group, vectorised
-            rows = np.array([i for i, p in enumerate(presets) if p.name == name])
-            preset = presets[rows[0]]
+        # Draw per preset, vectorised over its agents, in order of first appearance (not by name: two files
+        # may share a name; not in set order, which changes from run to run).
+        for preset in {id(p): p for p in presets}.values():
+            rows = np.array([i for i, p in enumerate(presets) if p is preset])
             for key, node in preset.values.items():
                 params[rows, COLUMN[key]] = _draw(node, rng, len(rows))
             roles = _draw_choice(preset.role, ROLES, rng, len(rows))

@@ -48,8 +48,6 @@ class Distribution:
     shape_k: np.ndarray          # Gamma shape of personal rates; inf = every subject alike
     duration_mean_s: np.ndarray
     duration_sd_s: np.ndarray
-    n_subjects: int
-    exposure_s: float
     illustrative: bool
 
     def individual_rates(self, n_agents: int, rng: np.random.Generator, individual: bool = True) -> np.ndarray:
@@ -131,7 +129,7 @@ def fit(obs: Observations) -> Distribution:
     lo = np.where(totals > 0, stats.chi2.ppf(0.025, 2 * events) / 2.0, 0.0) * phi / exposure_s
     hi = stats.chi2.ppf(0.975, 2 * events + 2) / 2.0 * phi / exposure_s
     return Distribution(obs.actions, rate_hz, np.column_stack([lo, hi]), shape_k,
-                        obs.duration_mean_s, obs.duration_sd_s, len(obs.subjects), exposure_s, obs.illustrative)
+                        obs.duration_mean_s, obs.duration_sd_s, obs.illustrative)
 
 
 def _gamma_shape(counts: np.ndarray, window_s: np.ndarray) -> float:

@@ -66,7 +66,6 @@ class Slip:
 
     mean_m_s: float   # total slide / total stance time
     p95_m_s: float    # 95th percentile of per-tick sliding speed
-    max_m_s: float
     stance_s: float   # summed over agents
     walking_m_s: float  # mean root speed over the same ticks, for scale
 
@@ -303,7 +302,7 @@ class SimBackend:
         lower = np.argmin(feet[:, :, 2], axis=1)
         rows = np.arange(self.n_agents)
         xy = feet[rows, lower, :2]
-        grounded = feet[rows, lower, 2] <= feet[:, :, 2].min() + _STANCE_FOOT_M
+        grounded = feet[rows, lower, 2] <= _STANCE_FOOT_M  # the ground is z = 0
         same = (lower == self._stance) & grounded
         if self._t_s > _STANCE_SETTLE_S and same.any():
             slide = np.linalg.norm(xy - self._stance_xy, axis=1)[same]
@@ -320,7 +319,7 @@ class SimBackend:
         """Stance-foot sliding so far (zeros before any stance was measured)."""
         speeds = np.concatenate(self._slip_speeds) if self._slip_speeds else np.zeros(1)
         return Slip(self._slip_m / self._stance_s if self._stance_s else 0.0, float(np.percentile(speeds, 95)),
-                    float(speeds.max()), self._stance_s, self._walked_m / self._walked_s if self._walked_s else 0.0)
+                    self._stance_s, self._walked_m / self._walked_s if self._walked_s else 0.0)
 
     def status(self) -> str:
         s = self.slip()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -75,6 +77,13 @@ def test_random_preset_draws_from_its_distributions() -> None:
     assert abs(speaking - 0.15) < 0.01
     assert np.all((0 <= a.params) & (a.params <= 1))
     assert len(np.unique(happy)) > 19000  # individuals, not clones
+
+
+def test_presets_that_share_a_name_keep_their_own_values(tmp_path: Path) -> None:
+    own = tmp_path / "sad.yaml"
+    own.write_text(Path(load_preset("sad").values["happy"].file).read_text().replace("happy: 0.0", "happy: 1.0"))
+    a = AgentModel.from_presets([load_preset("sad"), load_preset(own)], np.random.default_rng(0), PHYSIOLOGY)
+    assert a.params[:, COLUMN["happy"]].tolist() == [0.0, 1.0]
 
 
 def test_style_weights_are_a_barycenter() -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -22,13 +22,10 @@ DURATION_MEAN_S = np.linspace(1.5, 3.5, 9)
 DURATION_SD_S = 0.4 * DURATION_MEAN_S
 
 
-@dataclass(frozen=True)
-class Synthetic:
-    events: list[tuple[str, int, int, int]]   # subject, action index, start ms, end ms
-    personal_rate_hz: np.ndarray              # (n_subjects, n_actions)
+Events = list[tuple[str, int, int, int]]  # subject, action index, start ms, end ms
 
 
-def synthesize(seed: int, shape_k: float) -> Synthetic:
+def synthesize(seed: int, shape_k: float) -> Events:
     """Events of N_SUBJECTS people: personal rate = rate x Gamma(k, 1/k), a Poisson count per
     window, lognormal durations, start uniform where the event still ends inside the window."""
     rng = np.random.default_rng(seed)
@@ -46,7 +43,7 @@ def synthesize(seed: int, shape_k: float) -> Synthetic:
                 start_ms = int(rng.integers(0, window_ms - duration_ms + 1))
                 events.append((f"s{s + 1:02d}", a, start_ms, start_ms + duration_ms))
     assert len({e[0] for e in events}) == N_SUBJECTS  # a subject without events would be invisible
-    return Synthetic(events, personal)
+    return events
 
 
 def clock(ms: int) -> str:
@@ -59,17 +56,17 @@ def seconds(ms: int) -> str:
     return f"{ms // 1000}.{ms % 1000:03d}"
 
 
-def write_csv(path: Path, data: Synthetic, names: tuple[str, ...]) -> Path:
-    rows = [f"{s},{names[a]},{seconds(b)},{seconds(e)}" for s, a, b, e in data.events]
+def write_csv(path: Path, events: Events, names: tuple[str, ...]) -> Path:
+    rows = [f"{s},{names[a]},{seconds(b)},{seconds(e)}" for s, a, b, e in events]
     path.write_text("subject,action,start_s,end_s\n" + "\n".join(rows) + "\n")
     return path
 
 
-def write_elan(path: Path, data: Synthetic, names: tuple[str, ...]) -> Path:
+def write_elan(path: Path, events: Events, names: tuple[str, ...]) -> Path:
     """ELAN's default layout: tier, empty participant, begin/end/duration each as hh:mm:ss.ms and
     ss.msec, annotation. Labels as a person types them ("Look Around", "Scratch-Head")."""
     rows = []
-    for s, a, b, e in sorted(data.events):
+    for s, a, b, e in sorted(events):
         label = names[a].replace("_", "-" if a % 2 else " ").title()
         times = "\t".join(f(t) for t in (b, e, e - b) for f in (clock, seconds))
         rows.append(f"{s}\t\t{times}\t{label}")
@@ -83,12 +80,12 @@ def catalog() -> Catalog:
 
 
 @pytest.fixture(scope="module")
-def dispersed() -> Synthetic:
+def dispersed() -> Events:
     return synthesize(seed=20010917, shape_k=SHAPE_K)
 
 
 @pytest.fixture(scope="module")
-def files(tmp_path_factory: pytest.TempPathFactory, dispersed: Synthetic, catalog: Catalog) -> dict[str, Path]:
+def files(tmp_path_factory: pytest.TempPathFactory, dispersed: Events, catalog: Catalog) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("annotations")
     return {"csv": write_csv(folder / "events.csv", dispersed, catalog.names),
             "elan": write_elan(folder / "events.txt", dispersed, catalog.names)}
@@ -102,10 +99,10 @@ def assert_same(a: Observations, b: Observations) -> None:
 
 @pytest.mark.parametrize("fmt", ["csv", "elan"])
 def test_fit_recovers_known_rates_durations_and_dispersion(fmt: str, files: dict[str, Path],
-                                                           dispersed: Synthetic, catalog: Catalog) -> None:
+                                                           dispersed: Events, catalog: Catalog) -> None:
     obs = read_annotations(files[fmt], catalog, window_s=WINDOW_S)
     dist = fit(obs)
-    assert obs.counts.shape == (N_SUBJECTS, len(catalog)) and obs.counts.sum() == len(dispersed.events)
+    assert obs.counts.shape == (N_SUBJECTS, len(catalog)) and obs.counts.sum() == len(dispersed)
     # The 95% CI is for the population rate, widened for between-subject dispersion; it covers
     # with probability ~0.95 per action (test_population_ci_coverage checks that over many seeds).
     # For 9 independent actions P(2 or more misses) <= 1 - 0.95**9 - 9 * 0.05 * 0.95**8 = 0.071,
@@ -264,7 +261,7 @@ def test_missing_file_bad_format_and_missing_columns(tmp_path: Path, catalog: Ca
         read_annotations(path, catalog, fmt="xlsx", window_s=10)
 
 
-def test_fit_table_has_one_row_per_action(dispersed: Synthetic, files: dict[str, Path], catalog: Catalog,
+def test_fit_table_has_one_row_per_action(dispersed: Events, files: dict[str, Path], catalog: Catalog,
                                           tmp_path: Path) -> None:
     table = fit_table(fit(read_annotations(files["csv"], catalog, window_s=WINDOW_S)))
     header, *rows = table.splitlines()

@@ -22,13 +22,12 @@ class FakeWallClock:
     """monotonic/sleep for runtime.loop: each tick costs ``tick_cost_s`` of wall time."""
 
     def __init__(self, tick_cost_s: float) -> None:
-        self.now_s, self.tick_cost_s, self.slept_s = 100.0, tick_cost_s, 0.0
+        self.now_s, self.tick_cost_s = 100.0, tick_cost_s
 
     def monotonic(self) -> float:
         return self.now_s
 
     def sleep(self, s: float) -> None:
-        self.slept_s += s
         self.now_s += s
 
 

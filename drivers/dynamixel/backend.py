@@ -377,8 +377,8 @@ class DynamixelBackend:
                         self.log(f"serial port {self.port_name} failed while turning torque off ({exc})")
                     self._torque = False
                     self._active[:] = False
-                if failed:
-                    self.log(f"could not turn torque off on {_named(failed)}: no reply; cut servo power")
+                    if failed:  # inside: a Ctrl-C held off above arrives as the block ends and must not lose this
+                        self.log(f"could not turn torque off on {_named(failed)}: no reply; cut servo power")
         finally:
             self._port = None
             if self.emulator is not None:

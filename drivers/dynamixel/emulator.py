@@ -718,17 +718,18 @@ class EmulatedBus:
             self._find(servo_id).external_load = fraction
 
     def set_temperature(self, servo_id: int, temperature_c: float) -> None:
-        with self._lock:
-            servo = self._find(servo_id)
-            now = self._sync()
-            servo.temperature_c = temperature_c
-            servo.advance(0.0, now)
+        self._set_condition(servo_id, temperature_c=temperature_c)
 
     def set_input_voltage(self, servo_id: int, voltage_v: float) -> None:
+        self._set_condition(servo_id, voltage_v=voltage_v)
+
+    def _set_condition(self, servo_id: int, **values: float) -> None:
+        """Change a servo's physical condition now; its alarms follow at once."""
         with self._lock:
             servo = self._find(servo_id)
             now = self._sync()
-            servo.voltage_v = voltage_v
+            for name, value in values.items():
+                setattr(servo, name, value)
             servo.advance(0.0, now)
 
     def raise_hardware_error(self, servo_id: int, error: HardwareError) -> None:

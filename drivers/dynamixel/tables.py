@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import enum
 import importlib.util
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
@@ -162,7 +162,6 @@ class ModelSpec:
     no_load_speed_rpm: float  # at 12 V
     stall_current_a: float  # at 12 V
     firmware: int  # the firmware an emulated servo reports unless told otherwise
-    aliases: tuple[str, ...] = field(default=())
 
 
 _COMMON_DEFAULTS = {
