@@ -22,9 +22,8 @@ class StochasticBehavior:
     def __init__(self, catalog: Catalog, distribution: Distribution, environment: Sequence[str] = ()) -> None:
         self.catalog = catalog
         self.distribution = distribution
-        self.environment = tuple(environment)  # names of objects look-around may target
+        self.environment = tuple(environment)  # names of objects a looking action (ActionSpec.looks) may target
         self._ids = itertools.count()
-        self._look_around = catalog.index("look_around") if "look_around" in catalog.names else -1
         self.expected = np.zeros(len(catalog))  # (n_actions,) expected number of samples so far, all agents
 
     def sample(self, rates_hz: np.ndarray, dt_s: float, t_s: float, rng: np.random.Generator,
@@ -62,12 +61,12 @@ class StochasticBehavior:
         preferred = hand or Resource(0)
         alternatives = tuple(sorted(spec.alternatives, key=lambda alt: not alt & preferred))
         planned = queue is QueueName.PLANNED
-        objects = ((self.environment[target],) if action == self._look_around and self.environment else ())
+        objects = (self.environment[target],) if spec.looks and self.environment else ()
         return PAR(
             id=next(self._ids), agent=agent, action=action, queue=queue, duration_s=duration_s,
             priority=spec.priority + (self.catalog.planned_priority_bonus if planned else 0.0),
             patience_s=self.catalog.planned_patience_s if planned else spec.patience_s,
-            urgency_per_s=spec.urgency_per_s, alternatives=alternatives, preferred=preferred,
-            preference=1.0 if planned and hand is not None else strength, queued_s=t_s, objects=objects,
+            urgency_per_s=spec.urgency_per_s, alternatives=alternatives, preferred=preferred, queued_s=t_s,
+            objects=objects,
         )
 

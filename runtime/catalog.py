@@ -9,9 +9,11 @@ observed distribution; motions (keyframes) belong to the animation system.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from . import config
+from .agent import PARAMETERS
 from .config import Node
 from .resources import ARMS, BY_LABEL, Resource, union
 
@@ -27,6 +29,7 @@ class ActionSpec:
     handedness_weight: float            # 0: any hand, 1: the preferred hand as strongly as the agent prefers it
     satisfies: dict[str, float]         # agent parameter -> fraction removed when the action starts or finishes
     satisfies_at: str                   # "start" (relief comes at once) or "finish" (once the action is done)
+    looks: bool = False                 # its motion glances around: it takes scene objects as targets
 
     @property
     def uses_hand(self) -> bool:
@@ -39,7 +42,7 @@ class Catalog:
     planned_priority_bonus: float  # added to a planned request's priority (it is also always served first)
     planned_patience_s: float
 
-    @property
+    @cached_property
     def names(self) -> tuple[str, ...]:
         return tuple(a.name for a in self.actions)
 
@@ -60,15 +63,9 @@ _ACTION_KEYS = ("alternatives", "priority", "patience_s", "urgency_per_s", "hand
                 "satisfies_at", "motion")  # motion is read by runtime/motion.py
 
 
-def load_catalog(path: str | Path | None = None, parameters: tuple[str, ...] | None = None) -> Catalog:
-    """Read and validate the action catalog.
-
-    ``parameters`` are the agent-model parameter names that ``satisfies`` may name;
-    by default the agent model's own. Raises ConfigError on any bad value.
-    """
-    if parameters is None:
-        from .agent import PARAMETERS
-        parameters = PARAMETERS
+def load_catalog(path: str | Path | None = None) -> Catalog:
+    """Read and validate the action catalog; ConfigError on any bad value. ``satisfies`` may
+    name the agent model's parameters."""
     root = config.load(path or config.config_root() / "actions.yaml")
     top = root.mapping(allowed=("defaults", "planned", "actions", "animation"))  # animation: runtime/motion.py
     defaults = top["defaults"].mapping(allowed=_ACTION_KEYS) if "defaults" in top else {}
@@ -78,7 +75,7 @@ def load_catalog(path: str | Path | None = None, parameters: tuple[str, ...] | N
     actions = []
     for index, (name, node) in enumerate(root["actions"].items()):
         fields = node.mapping(allowed=_ACTION_KEYS)
-        fields.pop("motion", None)
+        motion = fields.pop("motion", None)
 
         def field(key: str, fallback: float) -> Node:
             return fields.get(key) or defaults.get(key) or Node(fallback, node.file, f"{node.path}.{key}")
@@ -98,8 +95,8 @@ def load_catalog(path: str | Path | None = None, parameters: tuple[str, ...] | N
             raise field("alternatives", None).error("at least one resource alternative")
         satisfies = {}
         for key, value in field("satisfies", {}).items():
-            if key not in parameters:
-                raise value.error(f"an agent parameter (one of: {', '.join(parameters)})", key)
+            if key not in PARAMETERS:
+                raise value.error(f"an agent parameter (one of: {', '.join(PARAMETERS)})", key)
             satisfies[key] = value.number(0.0, 1.0)
         actions.append(ActionSpec(
             name=name,
@@ -111,6 +108,7 @@ def load_catalog(path: str | Path | None = None, parameters: tuple[str, ...] | N
             handedness_weight=field("handedness_weight", 1.0).number(0.0, 1.0),
             satisfies=satisfies,
             satisfies_at=field("satisfies_at", "finish").string(("start", "finish")),
+            looks=motion is not None and isinstance(motion.value, dict) and "look" in motion.value,
         ))
     if not actions:
         raise root["actions"].error("at least one action")

@@ -66,7 +66,7 @@ class Runtime:
     def __init__(self, catalog: Catalog, distribution: Distribution, modulation: Modulation,
                  agents: AgentModel, rng: np.random.Generator, rate_hz: float, *,
                  individual: bool = True, backend: object = None, animation: Animation | None = None,
-                 environment: Sequence[str] = (), script: Sequence[PlannedAction] = (),
+                 script: Sequence[PlannedAction] = (),
                  objects: dict[str, np.ndarray] | None = None, start_m: np.ndarray | None = None,
                  heading_rad: np.ndarray | None = None) -> None:
         if rate_hz <= 0:
@@ -75,8 +75,8 @@ class Runtime:
         self.rng = rng
         self.period_s = 1.0 / rate_hz
         self.base_rates_hz = distribution.individual_rates(agents.n, rng, individual)  # (n_agents, n_actions)
-        # A scene's objects are what look-around targets, unless ``environment`` names others.
-        self.behavior = StochasticBehavior(catalog, distribution, environment or tuple(objects or ()))
+        # A scene's objects are what looking actions target.
+        self.behavior = StochasticBehavior(catalog, distribution, tuple(objects or ()))
         self.execution = ActionExecution(agents.n)
         self.animation = animation or default_animation(catalog, agents, rng, objects, start_m, heading_rad)
         self.backend = backend

@@ -39,7 +39,6 @@ class PAR:
     urgency_per_s: float
     alternatives: tuple[Resource, ...]  # in preference order: the preferred effector's first
     preferred: Resource                 # preferred effector (an arm), or Resource(0) when no hand is involved
-    preference: float                   # how strongly it is preferred, [0, 1]
     queued_s: float
     objects: tuple[str, ...] = ()       # participating objects (look-around targets)
     granted: Resource = field(default=Resource(0))

@@ -240,7 +240,7 @@ def _par(pid: int, agent: int, action: str, start_s: float, duration_s: float, h
     alt = next(a for a in spec.alternatives if a & hand or not a & (Resource.LEFT_ARM | Resource.RIGHT_ARM))
     return PAR(id=pid, agent=agent, action=spec.index, queue=QueueName.SUBCONSCIOUS, duration_s=duration_s,
                priority=1.0, patience_s=5.0, urgency_per_s=0.0, alternatives=spec.alternatives, preferred=hand,
-               preference=1.0, queued_s=start_s, granted=alt, started_s=start_s)
+               queued_s=start_s, granted=alt, started_s=start_s)
 
 
 HELD = [a.name for a, m in zip(CATALOG.actions, MOTIONS.by_action) if m.hand and len(m.hand.sites) == 1]

@@ -76,7 +76,6 @@ class BusStats:
     comm_errors: int = 0         # failed packets (timeout, corrupt reply), retries included
     retries: int = 0             # group reads tried again within the same tick
     read_mode: str = "fast sync read"
-    lost: tuple[str, ...] = ()   # joints quarantined or faulted right now
 
 
 @dataclass(frozen=True)
@@ -543,7 +542,6 @@ class DynamixelBackend:
             self._events.append(FaultEvent(j.name, j.servo_id, "recovered", j.resource,
                                            "answers again: set up, torque on, easing back from where it is"))
             self.log(f"{j.name} (ID {j.servo_id}) recovered")
-            self._update_lost()
 
     def _poll_health(self, now: float) -> None:
         """Read one servo's Hardware Error Status when due; spread so each servo is read every poll period."""
@@ -590,10 +588,6 @@ class DynamixelBackend:
         self._lost[i] = why
         self._events.append(FaultEvent(j.name, j.servo_id, kind, j.resource, why))
         self.log(f"{j.name} (ID {j.servo_id}) {kind}: {why}; it serves {', '.join(labels(j.resource))}")
-        self._update_lost()
-
-    def _update_lost(self) -> None:
-        self.stats.lost = tuple(self.rig.joints[i].name for i in sorted(self._lost))
 
     # -- plain packets ------------------------------------------------------------------------
     def _ping(self, i: int, tries: int | None = None) -> int | None:
