@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -46,6 +47,16 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
+@lru_cache(maxsize=32)
+def limits(joints: tuple[JointSpec, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per joint: min_rad, max_rad, max_velocity_rad_s as (n_joints,) arrays (read-only, built once)."""
+    out = (np.array([j.min_rad for j in joints], dtype=float), np.array([j.max_rad for j in joints], dtype=float),
+           np.array([j.max_velocity_rad_s for j in joints], dtype=float))
+    for a in out:
+        a.flags.writeable = False  # shared by every caller
+    return out
+
+
 def safe_targets(targets_rad: np.ndarray, previous_rad: np.ndarray, joints: tuple[JointSpec, ...],
                  dt_s: float) -> np.ndarray:
     """Targets clamped to position limits and to what the velocity limits allow in dt_s.
@@ -56,7 +67,6 @@ def safe_targets(targets_rad: np.ndarray, previous_rad: np.ndarray, joints: tupl
     if not np.all(np.isfinite(targets_rad)):
         bad = sorted({joints[j].name for j in np.argwhere(~np.isfinite(targets_rad))[:, 1]})
         raise ValueError(f"non-finite joint targets refused for: {', '.join(bad)}")
-    lo = np.array([j.min_rad for j in joints])
-    hi = np.array([j.max_rad for j in joints])
-    step = np.array([j.max_velocity_rad_s for j in joints]) * dt_s
+    lo, hi, vmax = limits(joints)
+    step = vmax * dt_s
     return np.clip(np.clip(targets_rad, previous_rad - step, previous_rad + step), lo, hi)

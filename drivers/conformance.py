@@ -22,7 +22,7 @@ import numpy as np
 
 from runtime.errors import AmbleError
 
-from .backend import Backend, JointSpec
+from .backend import Backend, JointSpec, limits
 
 
 class ConformanceError(AssertionError):
@@ -52,8 +52,7 @@ def check_backend(make: Callable[[], Backend], joints: tuple[JointSpec, ...], *,
 
 def _random_targets(joints: tuple[JointSpec, ...], rng: np.random.Generator, span_rad: float,
                     n: int) -> list[np.ndarray]:
-    lo = np.array([j.min_rad for j in joints])
-    hi = np.array([j.max_rad for j in joints])
+    lo, hi, _ = limits(joints)
     mid = np.clip(0.0, lo, hi)
     return [np.clip(mid + rng.uniform(-span_rad, span_rad, len(joints)), lo, hi) for _ in range(n)]
 
@@ -86,9 +85,7 @@ class _Driver:
     def __init__(self, backend: Backend, joints: tuple[JointSpec, ...], dt_s: float, tolerance_rad: float) -> None:
         self.backend, self.joints, self.dt_s, self.tol = backend, joints, dt_s, tolerance_rad
         self.wall_clock = bool(getattr(backend, "wall_clock", False))
-        self.lo = np.array([j.min_rad for j in joints])
-        self.hi = np.array([j.max_rad for j in joints])
-        self.vmax = np.array([j.max_velocity_rad_s for j in joints])
+        self.lo, self.hi, self.vmax = limits(joints)
         self.last = np.zeros(len(joints))
         self.last_s = 0.0
         self.next_s = 0.0     # wall-clock pacing deadline

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backend import JointSpec, JointState, safe_targets
+from .backend import JointSpec, JointState, limits, safe_targets
 
 
 class RecordBackend:
@@ -20,7 +20,7 @@ class RecordBackend:
 
     def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None:
         self.joints, self._dt_s = joints, dt_s
-        start = np.clip(0.0, [j.min_rad for j in joints], [j.max_rad for j in joints])
+        start = np.clip(0.0, *limits(joints)[:2])
         self._position = np.tile(start, (n_agents, 1))
         self._velocity = np.zeros_like(self._position)
 

@@ -15,7 +15,6 @@ The loop hands every started PAR to ``start`` and calls ``pose`` once a tick.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -47,43 +46,37 @@ class Animation(Protocol):
         """World position (n_agents, 3) m and heading (n_agents,) rad of each agent's root."""
 
 
-@dataclass(eq=False)
-class _Running:
-    par: PAR
-    side: str                # "l" or "r": the arm the scheduler granted ("" without one)
-    look_m: np.ndarray       # (n_glances, 3) world points to look at, or (0, 3)
-
-
 class _Group:
-    """The running instances of one action, with their numbers kept as arrays beside the list."""
+    """The running instances of one action: their PARs, with their numbers kept as arrays beside."""
 
     def __init__(self) -> None:
-        self.members: list[_Running] = []
+        self.members: list[PAR] = []
         self.agents = np.zeros(0, dtype=int)
         self.start_s = np.zeros(0)
         self.duration_s = np.zeros(0)
-        self.sides = np.zeros(0, dtype="<U1")  # each member's side, as in _Running
+        self.sides = np.zeros(0, dtype="<U1")  # the arm the scheduler granted: "l", "r" ("" without one)
         self.glances = np.zeros(0, dtype=int)  # each member's number of look points
-        self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3): each member's look_m, zero-padded
+        self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3) world points to look at, zero-padded
 
-    def add(self, r: _Running) -> None:
-        self.members.append(r)
-        self.sides = np.append(self.sides, r.side)
-        self.glances = np.append(self.glances, len(r.look_m))
-        width = max(self.look_m.shape[1], len(r.look_m))
+    def add(self, par: PAR, side: str, look_m: np.ndarray) -> None:
+        """look_m: (n_glances, 3), or (0, 3) for an action that does not look around."""
+        self.members.append(par)
+        self.sides = np.append(self.sides, side)
+        self.glances = np.append(self.glances, len(look_m))
+        width = max(self.look_m.shape[1], len(look_m))
         look = np.zeros((len(self.members), width, 3))
         look[:-1, : self.look_m.shape[1]] = self.look_m
-        look[-1, : len(r.look_m)] = r.look_m
+        look[-1, : len(look_m)] = look_m
         self.look_m = look
-        self.agents = np.append(self.agents, r.par.agent)
-        self.start_s = np.append(self.start_s, r.par.started_s)
-        self.duration_s = np.append(self.duration_s, r.par.duration_s)
+        self.agents = np.append(self.agents, par.agent)
+        self.start_s = np.append(self.start_s, par.started_s)
+        self.duration_s = np.append(self.duration_s, par.duration_s)
 
     def pop_done(self, t_s: float) -> list[PAR]:
         done = t_s - self.start_s >= self.duration_s
         if not done.any():
             return []
-        finished = [self.members[i].par for i in np.flatnonzero(done)]
+        finished = [self.members[i] for i in np.flatnonzero(done)]
         keep = ~done
         self.members = [self.members[i] for i in np.flatnonzero(keep)]
         self.agents, self.start_s, self.duration_s = self.agents[keep], self.start_s[keep], self.duration_s[keep]
@@ -123,15 +116,20 @@ class BodyAnimation:
         forearm = skeleton.joints[arm["l"][3]].offset_m
         hand = skeleton.sites["l_hand"][1]
         self._upper_m = float(np.linalg.norm(skeleton.joints[arm["l"][2]].offset_m))
-        # The body frames an action needs, per (action, side): for a look, the head and the top of the spine;
-        # for a hand, its keys' segments, the top of the spine and the arm's shoulder (fk adds the ancestors).
+        self._head = j("head")
+        # Per (action, side): each hand key's segment and goal offset in that segment's frame; and the body
+        # frames the action needs: for a look, the head and the top of the spine; for a hand, its keys'
+        # segments, the top of the spine and the arm's shoulder (fk adds the ancestors).
+        self._keys: dict[tuple[int, str], list[tuple[int, np.ndarray]]] = {}
         self._frames: dict[tuple[int, str], set[int]] = {}
         for a, m in enumerate(motions.by_action):
-            look = {j("head"), self._top} if m.look is not None else set()
+            look = {self._head, self._top} if m.look is not None else set()
             self._frames[a, ""] = look
             for side in "lr":
-                held = {skeleton.sites[m.hand.site(k, side)][0] for k in range(len(m.hand.sites))} \
-                    | {self._top, arm[side][1]} if m.hand is not None else set()
+                sites = [skeleton.sites[m.hand.site(k, side)] for k in range(len(m.hand.sites))] if m.hand else []
+                self._keys[a, side] = [(joint, offset + m.hand.offset(k, side))
+                                       for k, (joint, offset) in enumerate(sites)]
+                held = {joint for joint, _ in sites} | {self._top, arm[side][1]} if sites else set()
                 self._frames[a, side] = look | held
         self._lower_m = float(np.linalg.norm(forearm) + np.linalg.norm(hand))
 
@@ -148,7 +146,7 @@ class BodyAnimation:
             drawn = eye + look.distance_m * np.column_stack(
                 [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
             points = np.vstack([np.array(known).reshape(-1, 3), drawn])
-        self.running[par.action].add(_Running(par, side, points))
+        self.running[par.action].add(par, side, points)
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
@@ -188,22 +186,21 @@ class BodyAnimation:
                 q_act[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
                 weight[agents[:, None], self._torso_dofs] = w[:, None]
             if motion.look is not None or motion.hand is not None:
-                framed.append((motion, group, agents, w, tau, duration))
+                framed.append((a, motion, group, agents, w, tau, duration))
                 frames.update(*(self._frames[a, side] for side in set(group.sides.tolist())))
         if framed:
-            q_mix = q_walk + weight * (q_act - q_walk)
-            need = framed[0][2] if len(framed) == 1 else np.unique(np.concatenate([f[2] for f in framed]))
-            rot, pos = self.sk.fk(q_mix[need], self.walk.root_m[need], self.walk.heading_rad[need],
-                                  tuple(sorted(frames)))
+            need = framed[0][3] if len(framed) == 1 else np.unique(np.concatenate([f[3] for f in framed]))
+            q_mix = q_walk[need] + weight[need] * (q_act[need] - q_walk[need])
+            rot, pos = self.sk.fk(q_mix, self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
             row = np.full(self.agents.n, -1)
             row[need] = np.arange(len(need))
-            for motion, group, agents, w, tau, duration in framed:
+            for a, motion, group, agents, w, tau, duration in framed:
                 r = row[agents]  # rows of this group's agents in rot and pos
                 if motion.look is not None:
                     self._look(q_act, group, agents, tau, duration, rot, pos, r)
                     weight[agents[:, None], self._head_dofs] = w[:, None]
                 if motion.hand is not None:
-                    self._hand(motion, q_act, weight, group.sides, agents, w, tau, rot, pos, r)
+                    self._hand(a, motion, q_act, weight, group.sides, agents, w, tau, rot, pos, r)
         if active:
             q = q_act - q_walk  # q_walk + weight * (q_act - q_walk), in place
             q *= weight
@@ -232,7 +229,7 @@ class BodyAnimation:
         count = group.glances
         index = np.minimum((tau / duration * count).astype(int), count - 1)
         shift = _ramp((tau - index * duration / count) / _GLANCE_SHIFT_S)
-        head = pos[r, self.sk.joint("head")]
+        head = pos[r, self._head]
         top = rot[r, self._top]
         members = np.arange(len(index))
         now = group.look_m[members, index]
@@ -241,10 +238,11 @@ class BodyAnimation:
         yaw0, pitch0 = look_at(top, head, before)
         self._set_head(q, agents, pitch0 + shift * (pitch1 - pitch0), yaw0 + shift * (yaw1 - yaw0))
 
-    def _hand(self, motion: Motion, q: np.ndarray, weight: np.ndarray, sides: np.ndarray, agents: np.ndarray,
-              w: np.ndarray, tau: np.ndarray, rot: np.ndarray, pos: np.ndarray, r: np.ndarray) -> None:
-        """Arm IK toward each key's goal, interpolated in joint space between consecutive keys;
-        the group's body frames are rows ``r`` of rot and pos."""
+    def _hand(self, action: int, motion: Motion, q: np.ndarray, weight: np.ndarray, sides: np.ndarray,
+              agents: np.ndarray, w: np.ndarray, tau: np.ndarray, rot: np.ndarray, pos: np.ndarray,
+              r: np.ndarray) -> None:
+        """Arm IK toward each key's goal of ``action``, interpolated in joint space between consecutive
+        keys; the group's body frames are rows ``r`` of rot and pos."""
         hand = motion.hand
         n_keys = len(hand.sites)
         steps = tau / hand.period_s
@@ -255,7 +253,7 @@ class BodyAnimation:
             mine = sides == side
             if not mine.any():
                 continue
-            sol = self._arm_ik(hand, side, rot, pos, r[mine])  # (n_keys, k, n_arm_dofs)
+            sol = self._arm_ik(self._keys[action, side], hand.swivel_rad, side, rot, pos, r[mine])  # (n_keys, k, arm DOFs)
             rows = np.arange(mine.sum())
             a = sol[first[mine], rows]
             b = sol[second[mine], rows]
@@ -263,15 +261,14 @@ class BodyAnimation:
             q[idx] = a + blend[mine][:, None] * (b - a)
             weight[idx] = w[mine][:, None]
 
-    def _arm_ik(self, hand: object, side: str, rot: np.ndarray, pos: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """Shoulder, elbow and wrist angles (n_keys, k, n_arm_dofs) putting the hand on each key's goal,
-        for the body frames in rows ``r`` (k,) of rot and pos; all keys are solved in one stack."""
+    def _arm_ik(self, keys: list[tuple[int, np.ndarray]], swivel_rad: float, side: str, rot: np.ndarray,
+                pos: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Shoulder, elbow and wrist angles (n_keys, k, n_arm_dofs) putting the hand on each key's goal
+        (segment joint, offset in its frame), for the body frames in rows ``r`` (k,) of rot and pos; all keys
+        are solved in one stack."""
         sk = self.sk
-        n_keys, k = len(hand.sites), len(r)
-        goals = []
-        for key in range(n_keys):
-            site_joint, offset = sk.sites[hand.site(key, side)]
-            goals.append(pos[r, site_joint] + rot[r, site_joint] @ (offset + hand.offset(key, side)))
+        n_keys, k = len(keys), len(r)
+        goals = [pos[r, joint] + rot[r, joint] @ offset for joint, offset in keys]
         goal = goals[0] if n_keys == 1 else np.concatenate(goals)
 
         def per_key(x: np.ndarray) -> np.ndarray:  # the same rows for every key, matching goal's stack
@@ -281,7 +278,7 @@ class BodyAnimation:
         root = per_key(pos[r, shoulder])
         top = rot[r, self._top]
         out = top[:, :, 1] * (1.0 if side == "l" else -1.0)
-        toward = swivel_direction(root, goal, per_key(-top[:, :, 2]), per_key(out), hand.swivel_rad)
+        toward = swivel_direction(root, goal, per_key(-top[:, :, 2]), per_key(out), swivel_rad)
         upper_world, flex = two_bone(root, goal, toward, self._upper_m, self._lower_m, bend=1.0)
         sj = sk.joints[shoulder]
         sd = list(sj.dofs)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.backend import JointSpec
+from drivers.backend import JointSpec, limits
 
 from . import config
 from .config import Node
@@ -71,15 +71,15 @@ class Skeleton:
 
     @cached_property
     def lower_rad(self) -> np.ndarray:
-        return np.array([d.min_rad for d in self.dofs])
+        return limits(self.dofs)[0]
 
     @cached_property
     def upper_rad(self) -> np.ndarray:
-        return np.array([d.max_rad for d in self.dofs])
+        return limits(self.dofs)[1]
 
     @cached_property
     def max_velocity_rad_s(self) -> np.ndarray:
-        return np.array([d.max_velocity_rad_s for d in self.dofs])
+        return limits(self.dofs)[2]
 
     def fk(self, q_rad: np.ndarray, root_pos_m: np.ndarray, root_yaw_rad: np.ndarray,
            only: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -228,6 +228,12 @@ def cos_sin(angle_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t2 = t * t
     d = 1.0 / (1.0 + t2)
     return (1.0 - t2) * d, 2.0 * t * d
+
+
+def sine(angle_rad: np.ndarray) -> np.ndarray:
+    """sin of angle_rad, the way ``cos_sin`` computes it (without the cosine where that is separate)."""
+    angle_rad = np.asarray(angle_rad)
+    return np.sin(angle_rad) if angle_rad.size < _DIRECT_TRIG_SIZE else cos_sin(angle_rad)[1]
 
 
 def rotation(joint: Joint, angles_rad: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import config
 from .agent import STYLES
-from .skeleton import cos_sin
+from .skeleton import sine
 
 GAIT = ("cadence_hz", "step_length_m", "lift_m", "lift_at", "knee_bend", "pelvis_yaw_rad", "pelvis_roll_rad")
 POSTURE = ("neck_pitch_rad", "head_pitch_rad")
@@ -42,6 +42,11 @@ class Styles:
         return Styles(mixed[:, :g], mixed[:, g: g + p], mixed[:, g + p:].reshape(len(weights), *self.curves.shape[1:]))
 
     @cached_property
+    def both_sides(self) -> np.ndarray:
+        """(n, 16, 5): the 11 style curves, then the arm curves again for the right side (shifted by pi)."""
+        return np.concatenate([self.curves, self.curves[:, : len(ARM_DOFS)]], axis=1)
+
+    @cached_property
     def _flat(self) -> np.ndarray:
         """(n_styles, all numbers): gait, posture and curves side by side."""
         return np.hstack([self.gait, self.posture, self.curves.reshape(len(self.curves), -1)])
@@ -50,7 +55,7 @@ class Styles:
 def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0) -> np.ndarray:
     """R(t) for every style DOF: curves (n, k, 5), t (n,) -> (n, k) radians; shift_rad: scalar or (k,)."""
     A, a, b, p, B = curves.transpose(2, 0, 1)
-    s = cos_sin(a * t[:, None] + b + shift_rad)[1]
+    s = sine(a * t[:, None] + b + shift_rad)
     return A * np.copysign(np.abs(s) ** p, s) + B
 
 

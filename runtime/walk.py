@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .ik import two_bone
-from .skeleton import Skeleton, cos_sin, fractional, joint_angles, local_rotation, rotation
+from .skeleton import Skeleton, cos_sin, fractional, joint_angles, local_rotation, rotation, sine
 from .style import ARM_DOFS, GAIT, STYLE_DOFS, Styles, curve
 
 _LEGS = ("l", "r")
@@ -54,6 +54,7 @@ class Walk:
         self._pelvis_dofs = list(pelvis.dofs)
         self._sway_dofs = [self._d["pelvis_yaw"], self._d["pelvis_roll"]]
         self._sway_cols = [GAIT.index("pelvis_yaw_rad"), GAIT.index("pelvis_roll_rad")]
+        self._posture_dofs = [self._d["neck_pitch"], self._d["head_pitch"]]  # in POSTURE order
         # The style curves are evaluated for the 11 style DOFs (left side) and then the arm DOFs again
         # shifted by pi (the right side): columns [0, 11) and [11, 16) of one (n, 16) evaluation.
         n_style, n_arm = len(STYLE_DOFS), len(ARM_DOFS)
@@ -116,7 +117,7 @@ class Walk:
         self.feet[rows, swing] = start + (landing - start) * ease
         key = np.minimum(np.maximum(lift_at, 0.05), 0.95)
         rise = np.where(u < key, u / key, (1 - u) / (1 - key))
-        self.lift_z[rows, swing] = lift_m * cos_sin(0.5 * np.pi * rise)[1] ** 2
+        self.lift_z[rows, swing] = lift_m * sine(0.5 * np.pi * rise) ** 2
         self.lift_z[rows, stance] = 0.0
         leg_m = (self.thigh_m + self.shank_m) * (1 - knee_bend)
         along = np.einsum("ni,ni->n", self.root_xy - stance_xy, fwd)
@@ -129,11 +130,11 @@ class Walk:
 
     def pose(self, style: Styles) -> np.ndarray:
         """Joint targets (n, n_dofs) of walking with each agent's blended style."""
-        sk, d, t = self.sk, self._d, self.phase
+        sk, t = self.sk, self.phase
         n = len(t)
         q = np.zeros((n, len(sk.dofs)))
-        q[:, self._sway_dofs] = style.gait[:, self._sway_cols] * cos_sin(np.pi * t)[1][:, None]
-        curves = curve(np.concatenate([style.curves, style.curves[:, : len(ARM_DOFS)]], axis=1), t, self._shift)
+        q[:, self._sway_dofs] = style.gait[:, self._sway_cols] * sine(np.pi * t)[:, None]
+        curves = curve(style.both_sides, t, self._shift)
         q[:, self._style_dofs] = curves[:, self._style_cols] * self._style_scale
         share = curves[:, self._lower_cols] / len(sk.lower_spine)  # each lower spine joint's part of the style
         # The pelvis's rotation in the heading frame and in the world (its yaw comes first, so the heading adds
@@ -146,8 +147,7 @@ class Walk:
         self._legs(q, pelvis, world)
         shared = rotations[2 * n:] if self._share_as_pelvis else rotation(sk.joints[sk.lower_spine[0]], share)
         self._counter_rotate(q, shared, pelvis)
-        q[:, d["neck_pitch"]] = style.posture[:, 0]
-        q[:, d["head_pitch"]] = style.posture[:, 1]
+        q[:, self._posture_dofs] = style.posture
         return q
 
     def counter_rotate(self, q: np.ndarray, style_roll_pitch_yaw: np.ndarray) -> None:

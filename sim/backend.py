@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.backend import JointSpec, JointState, safe_targets
+from drivers.backend import JointSpec, JointState, limits, safe_targets
 from runtime.errors import AmbleError
 from runtime.skeleton import Skeleton, load_body
 
@@ -155,8 +155,7 @@ class SimBackend:
         self._feet = [link["l_ankle"], link["r_ankle"]]
         heel, toe = (self.skeleton.sites[f"l_{s}"][1] for s in ("heel", "toe"))
         self._sole = [(heel + toe) / 2, (heel + toe) / 2 * [1, -1, 1]]
-        lo = np.array([j.min_rad for j in self.joints])
-        hi = np.array([j.max_rad for j in self.joints])
+        lo, hi, _ = limits(self.joints)
         margin = self.physique.limit_margin_rad
         rest = np.clip(0.0, lo + margin, hi - margin)
         owner = {d: joint.name for joint in self.skeleton.joints for d in joint.dofs}
@@ -220,7 +219,6 @@ class SimBackend:
     def set_root(self, root_m: np.ndarray, heading_rad: np.ndarray) -> None:
         """Where the walk puts each pelvis this tick: root_m (n_agents, 3) world m, heading_rad (n_agents,).
         The bases travel there during the next ``advance``."""
-        self._root_before, self._heading_before = self._root, self._heading
         self._root = np.array(root_m, dtype=float)
         self._heading = np.array(heading_rad, dtype=float)
 
@@ -233,7 +231,7 @@ class SimBackend:
         # A motor holding a joint exactly at its limit, with pybullet's limit constraint on the same angle, is a
         # degenerate pair the solver mishandles (measured: the spine whipped past its limits): stay just inside.
         new = np.clip(safe_targets(targets_rad, self._target, self.joints, self._dt_s), self._lo, self._hi)
-        self._previous, self._target = self._target, new
+        self._target = new  # advance eases from the last advanced target to this one
 
     def advance(self, dt_s: float) -> None:
         """Step the physics through dt_s, easing bases and targets from the last tick's to this tick's."""

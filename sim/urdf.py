@@ -22,10 +22,9 @@ import numpy as np
 
 from runtime import config
 from runtime.config import Node
-from runtime.skeleton import Skeleton
+from runtime.skeleton import Skeleton, euler
 
 ROOT_LINK = "root"
-_AXIS_NAMES = ("x", "y", "z")
 _SHAPE_KINDS = ("box", "capsule", "sphere")
 
 
@@ -177,12 +176,9 @@ def _z_onto(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _rpy(rot: np.ndarray) -> tuple[float, float, float]:
+def _rpy(rot: np.ndarray) -> np.ndarray:
     """URDF roll, pitch, yaw (fixed axes x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
-    yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
-    return roll, pitch, yaw
+    return euler(rot[None], (2, 1, 0))[0, ::-1]
 
 
 def _f(values: object) -> str:
