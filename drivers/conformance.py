@@ -44,10 +44,16 @@ def check_backend(make: Callable[[], Backend], joints: tuple[JointSpec, ...], *,
     first = _run(make, joints, dt_s, tolerance_rad, is_safe, targets)
     again = _run(make, joints, dt_s, tolerance_rad, is_safe, targets)
     for k, (a, b) in enumerate(zip(first, again)):
-        worst = int(np.argmax(np.abs(a - b)))
-        if abs(a[worst] - b[worst]) > tolerance_rad:
+        worst = _worst(np.abs(a - b) - tolerance_rad)
+        if worst is not None:
             raise ConformanceError(f"repeat: settled positions for target set {k} differ between two runs with "
                                    f"seed {seed}: {joints[worst].name} {a[worst]:.4f} vs {b[worst]:.4f} rad")
+
+
+def _worst(excess: np.ndarray) -> int | None:
+    """The joint furthest past its bound (``excess`` > 0: by how much), or None when none is."""
+    j = int(np.argmax(excess))
+    return j if excess[j] > 0 else None
 
 
 def _random_targets(joints: tuple[JointSpec, ...], rng: np.random.Generator, span_rad: float,
@@ -115,8 +121,8 @@ class _Driver:
         elapsed = max(now - self.last_s, self.dt_s)
         moved = np.abs(position[0] - self.last)
         bound = self.vmax * elapsed + self.tol
-        if np.any(moved > bound):
-            j = int(np.argmax(moved - bound))
+        j = _worst(moved - bound)
+        if j is not None:
             raise ConformanceError(f"velocity limit: {self.joints[j].name} moved {moved[j]:.4f} rad in "
                                    f"{elapsed:.4f} s, more than {self.vmax[j]:g} rad/s allows")
         self.last, self.last_s = position[0].copy(), now
@@ -125,9 +131,8 @@ class _Driver:
     def _check_state(self, position: np.ndarray) -> None:
         if position.shape != (1, len(self.joints)):
             raise ConformanceError(f"read: expected positions of shape (1, {len(self.joints)}), got {position.shape}")
-        outside = (position[0] < self.lo - self.tol) | (position[0] > self.hi + self.tol)
-        if outside.any():
-            j = int(np.argmax(outside))
+        j = _worst(np.maximum(self.lo - position[0], position[0] - self.hi) - self.tol)
+        if j is not None:
             raise ConformanceError(f"limits: {self.joints[j].name} measured at {position[0, j]:.4f} rad, outside "
                                    f"{self.lo[j]:g}..{self.hi[j]:g}")
 
@@ -147,9 +152,8 @@ class _Driver:
 
     def check_read_back(self, settled: list[np.ndarray], targets: list[np.ndarray]) -> None:
         for position, target in zip(settled, targets):
-            error = np.abs(position - target)
-            if np.any(error > self.tol):
-                j = int(np.argmax(error))
+            j = _worst(np.abs(position - target) - self.tol)
+            if j is not None:
                 raise ConformanceError(f"read-back: {self.joints[j].name} settled at {position[j]:.4f} rad, "
                                        f"target {target[j]:.4f} (tolerance {self.tol:g})")
 
@@ -160,9 +164,8 @@ class _Driver:
             beyond = np.where(up > 0, self.hi + 1.0, self.lo - 1.0)
             position = self.settle(beyond)
             limit = np.where(up > 0, self.hi, self.lo)
-            error = np.abs(position - limit)
-            if np.any(error > self.tol):
-                j = int(np.argmax(error))
+            j = _worst(np.abs(position - limit) - self.tol)
+            if j is not None:
                 raise ConformanceError(f"limits: {self.joints[j].name} given {beyond[j]:g} rad settled at "
                                        f"{position[j]:.4f}, expected the limit {limit[j]:g}")
 

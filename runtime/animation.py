@@ -253,7 +253,8 @@ class BodyAnimation:
             mine = sides == side
             if not mine.any():
                 continue
-            sol = self._arm_ik(self._keys[action, side], hand.swivel_rad, side, rot, pos, r[mine])  # (n_keys, k, arm DOFs)
+            # (n_keys, k, arm DOFs)
+            sol = self._arm_ik(self._keys[action, side], hand.swivel_rad, side, rot, pos, r[mine])
             rows = np.arange(mine.sum())
             a = sol[first[mine], rows]
             b = sol[second[mine], rows]

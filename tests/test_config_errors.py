@@ -297,15 +297,9 @@ def test_report_of_a_file_that_is_not_a_trace(amble, tmp_path: Path, kind: str) 
     assert_user_error(amble("report", path), str(path))
 
 
-def test_report_show_agents_out_of_range_names_the_option(amble, tmp_path: Path) -> None:
+@pytest.mark.parametrize("agents, named", [("7", ("7", "0..1")), ("first", ("'first'",))])
+def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agents: str, named: tuple) -> None:
     trace = tmp_path / "t.jsonl"
     assert amble("run", "--agents", 2, "--seconds", 2, "--trace", trace).returncode == 0
-    proc = amble("report", trace, "--timeline", tmp_path / "p.png", "--show-agents", "7")
-    assert_user_error(proc, "--show-agents", "7", "0..1")
-
-
-def test_report_show_agents_not_numbers(amble, tmp_path: Path) -> None:
-    trace = tmp_path / "t.jsonl"
-    assert amble("run", "--agents", 2, "--seconds", 2, "--trace", trace).returncode == 0
-    proc = amble("report", trace, "--timeline", tmp_path / "p.png", "--show-agents", "first")
-    assert_user_error(proc, "--show-agents", "'first'")
+    proc = amble("report", trace, "--timeline", tmp_path / "p.png", "--show-agents", agents)
+    assert_user_error(proc, "--show-agents", *named)

@@ -70,8 +70,37 @@ class _Jumpy(RecordBackend):
         return JointState(self._position.copy(), np.zeros_like(self._position), {})
 
 
+class _Misreads(RecordBackend):
+    """Reports each joint 15% closer to mid-range than it is: inside the limits, slow, but wrong."""
+
+    def read(self) -> JointState:
+        mid = np.array([(j.min_rad + j.max_rad) / 2 for j in self.joints])
+        return JointState(mid + 0.85 * (self._position - mid), np.zeros_like(self._position), {})
+
+
+class _Wanders(RecordBackend):
+    """Settles 0.015 rad one way on odd openings and the other way on even ones: within tolerance
+    each time, yet two runs of the same targets disagree by more than it."""
+
+    openings = 0
+
+    def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None:
+        super().open(joints, n_agents, dt_s)
+        _Wanders.openings += 1
+        self.offset = 0.015 if _Wanders.openings % 2 else -0.015
+
+    def read(self) -> JointState:
+        return JointState(self._position + self.offset, np.zeros_like(self._position), {})
+
+
 @pytest.mark.parametrize("broken, finding", [(_Overshoots, "limits"), (_TakesNaN, "NaN"),
-                                             (_Unsafe, "second close"), (_Jumpy, "velocity limit")])
+                                             (_Unsafe, "second close"), (_Jumpy, "velocity limit"),
+                                             (_Misreads, "read-back"), (_Wanders, "repeat")])
 def test_the_check_catches_a_broken_backend(broken: type, finding: str) -> None:
     with pytest.raises(ConformanceError, match=finding):
         check_backend(broken, JOINTS)
+
+
+def test_the_check_asks_whether_the_closed_body_is_safe() -> None:
+    with pytest.raises(ConformanceError, match="not safe after close"):
+        check_backend(RecordBackend, JOINTS, is_safe=lambda backend: False)

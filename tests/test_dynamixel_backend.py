@@ -115,6 +115,20 @@ def sync_goals(wire: list[WireRecord]) -> list[dict[int, int]]:
     return out
 
 
+def goals_at_torque_on(wire: list[WireRecord]) -> dict[int, int]:
+    """Per servo ID: the last Goal Position written to it before its Torque Enable = 1."""
+    goal, at_on = {}, {}
+    for p in requests(wire):
+        if p.instruction != tables.Instruction.WRITE:
+            continue
+        address = int.from_bytes(p.params[:2], "little")
+        if address == ADDRESS["Goal Position"]:
+            goal[p.id] = int.from_bytes(p.params[2:6], "little", signed=True)
+        elif address == ADDRESS["Torque Enable"] and p.params[2] == 1:
+            at_on[p.id] = goal.get(p.id)
+    return at_on
+
+
 def torque(bus: EmulatedBus) -> dict[int, bool]:
     return {i: bus.state(i).torque_enabled for i in bus.ids}
 
@@ -163,9 +177,9 @@ def test_second_start_writes_no_eeprom(bus: EmulatedBus) -> None:
         pass
     with bus.capture() as wire, Opened(bus):
         pass
-    eeprom = [p for p in requests(wire) if p.instruction == tables.Instruction.WRITE
-              and int.from_bytes(p.params[:2], "little") < tables.EEPROM_END]
-    assert eeprom == []  # already right: EEPROM is spared
+    writes = [p for p in requests(wire) if p.instruction == tables.Instruction.WRITE]
+    assert writes  # the capture saw the start-up
+    assert [p for p in writes if int.from_bytes(p.params[:2], "little") < tables.EEPROM_END] == []  # EEPROM spared
 
 
 def test_start_holds_the_present_pose_then_eases(bus: EmulatedBus) -> None:
@@ -174,9 +188,10 @@ def test_start_holds_the_present_pose_then_eases(bus: EmulatedBus) -> None:
     for j, angle in zip(RIG.joints, start_rad):
         bus.write_item(j.servo_id, "Present Position", j.to_ticks(angle))
     with bus.capture() as wire, Opened(bus) as rig:
-        for j, angle in zip(RIG.joints, start_rad):
-            state = bus.state(j.servo_id)
-            assert state.torque_enabled and state.goal_ticks == j.to_ticks(angle)  # no jump at torque on
+        # No jump at torque on: the goal the backend wrote just before is the present pose. (Read from the
+        # wire: the emulator, like a servo, also resets its goal at torque on.)
+        assert goals_at_torque_on(wire) == {j.servo_id: j.to_ticks(angle) for j, angle in zip(RIG.joints, start_rad)}
+        assert all(torque(bus).values())
         far = np.where(start_rad > rest(), np.array([j.min_rad for j in RIG.joints]),
                        np.array([j.max_rad for j in RIG.joints]))
         for _ in range(5):
@@ -189,29 +204,24 @@ def test_start_holds_the_present_pose_then_eases(bus: EmulatedBus) -> None:
 def test_start_outside_limits_moves_to_the_limit(bus: EmulatedBus) -> None:
     elbow = next(j for j in RIG.joints if j.name == "l_elbow")
     bus.write_item(elbow.servo_id, "Present Position", elbow.to_ticks(-0.4))
-    with Opened(bus) as rig:
+    with bus.capture() as wire, Opened(bus) as rig:
         assert any("l_elbow" in line and "outside its limits" in line for line in rig.log)
+        assert goals_at_torque_on(wire)[elbow.servo_id] == elbow.to_ticks(elbow.min_rad)  # held at the limit
         rig.tick(rest())
-        assert bus.state(elbow.servo_id).goal_ticks >= elbow.to_ticks(elbow.min_rad)
         rig.until(lambda: bus.state(elbow.servo_id).position_ticks >= elbow.to_ticks(elbow.min_rad), rest())
 
 
-def test_missing_servo_is_named(bus: EmulatedBus) -> None:
-    with EmulatedBus([s for s in servos() if s.id != 9], baud=1_000_000) as short:
-        with pytest.raises(BusError, match=r"l_elbow \(ID 9\)"):
-            Opened(short).__enter__()
-        assert not any(torque(short).values())
-
-
-def test_wrong_model_is_refused() -> None:
-    specs = [ServoSpec(s.id, "XL430-W250") if s.id == 1 else s for s in servos()]
-    with EmulatedBus(specs, baud=1_000_000) as wrong, pytest.raises(BusError, match="torso_yaw.*XL430-W250"):
-        Opened(wrong).__enter__()
-
-
-def test_factory_baud_gets_a_hint() -> None:
-    with EmulatedBus(servos(), baud=57_600) as factory, pytest.raises(BusError, match="factory default 57600"):
-        Opened(factory).__enter__()
+@pytest.mark.parametrize("specs, baud, finding", [
+    ([s for s in servos() if s.id != 9], 1_000_000, r"l_elbow \(ID 9\)"),                  # a servo missing
+    ([ServoSpec(s.id, "XL430-W250") if s.id == 1 else s for s in servos()], 1_000_000,  # the wrong model
+     "torso_yaw.*XL430-W250"),
+    (servos(), 57_600, "factory default 57600"),                                       # servos at factory baud
+])
+def test_a_wrong_bus_is_refused_by_name_with_torque_off(specs: list[ServoSpec], baud: int, finding: str) -> None:
+    with EmulatedBus(specs, baud=baud) as wrong:
+        with pytest.raises(BusError, match=finding):
+            Opened(wrong).__enter__()
+        assert not any(torque(wrong).values())
 
 
 def test_no_such_port_and_more_than_one_agent(bus: EmulatedBus) -> None:
@@ -244,7 +254,9 @@ def test_goals_never_leave_limits_or_outrun_the_velocity_limit(bus: EmulatedBus)
             with bus.capture() as wire:
                 for targets in sequence:
                     rig.tick(np.array(targets))
-            for goals in sync_goals(wire):
+            written = sync_goals(wire)
+            assert len(written) == len(sequence)  # one goal packet per tick was seen
+            for goals in written:
                 for sid, goal in goals.items():
                     assert lo_ticks[sid] <= goal <= hi_ticks[sid]
                     assert abs(goal - previous[sid]) <= step_ticks[sid]

@@ -549,7 +549,7 @@ def test_fault_rates_repeat_with_the_seed() -> None:
     assert first != _results(seed=4)
 
 
-def test_old_firmware_ignores_fast_sync_read(link: Link) -> None:
+def test_old_firmware_ignores_fast_sync_read() -> None:
     with EmulatedBus([ServoSpec(1, firmware=44), ServoSpec(2)], baud=BAUD, realtime=False) as bus:
         old = Link(bus)
         group = GroupSyncRead(old.port, old.ph, A["Present Position"], 4)

@@ -261,8 +261,7 @@ def test_missing_file_bad_format_and_missing_columns(tmp_path: Path, catalog: Ca
         read_annotations(path, catalog, fmt="xlsx", window_s=10)
 
 
-def test_fit_table_has_one_row_per_action(dispersed: Events, files: dict[str, Path], catalog: Catalog,
-                                          tmp_path: Path) -> None:
+def test_fit_table_has_one_row_per_action(files: dict[str, Path], catalog: Catalog, tmp_path: Path) -> None:
     table = fit_table(fit(read_annotations(files["csv"], catalog, window_s=WINDOW_S)))
     header, *rows = table.splitlines()
     assert "/s" in header and "35 s" in header and "shape k" in header

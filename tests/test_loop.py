@@ -19,10 +19,10 @@ from runtime.par import EventKind
 
 
 class FakeWallClock:
-    """monotonic/sleep for runtime.loop: each tick costs ``tick_cost_s`` of wall time."""
+    """monotonic/sleep for runtime.loop: time moves only by sleeping (and by what the test adds)."""
 
-    def __init__(self, tick_cost_s: float) -> None:
-        self.now_s, self.tick_cost_s = 100.0, tick_cost_s
+    def __init__(self) -> None:
+        self.now_s = 100.0
 
     def monotonic(self) -> float:
         return self.now_s
@@ -32,7 +32,7 @@ class FakeWallClock:
 
 
 def run_with_clock(monkeypatch, tick_cost_s: float, seconds: float = 3.0) -> tuple:
-    clock = FakeWallClock(tick_cost_s)
+    clock = FakeWallClock()
     monkeypatch.setattr(runtime.loop, "time", clock)
     rt = make_runtime("neutral", 2, seed=0, rate_hz=10.0)
     dts = []

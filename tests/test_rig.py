@@ -186,8 +186,12 @@ def test_rad_to_ticks_and_back_within_half_a_tick(angle: float, offset: int, dir
     ticks = rad_to_ticks(np.array([angle]), zero, d, TICKS_PER_RAD)
     back = ticks_to_rad(ticks, zero, d, TICKS_PER_RAD)[0]
     assert abs(back - angle) <= 0.5 / TICKS_PER_RAD + 1e-12
-    # direction and offset mean what the config says: +angle turns the horn by direction * angle from zero
-    assert ticks[0] - zero[0] == round(direction * angle * TICKS_PER_RAD)
+
+
+def test_direction_and_zero_mean_what_the_rig_config_says() -> None:
+    # +0.5 rad from a zero of 2148 ticks is 325.95 ticks along the horn's direction
+    for direction, ticks in ((1, 2474), (-1, 1822)):
+        assert rad_to_ticks(np.array([0.5]), np.array([2148]), np.array([direction]), TICKS_PER_RAD)[0] == ticks
 
 
 def test_latency_timer_warning(tmp_path: Path) -> None:

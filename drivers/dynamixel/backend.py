@@ -532,7 +532,7 @@ class DynamixelBackend:
             return
         try:
             self._configure(i)
-            if i in self._lost and self._lost[i].startswith("no reply"):
+            if i in self._quarantined:  # not if configuring found a latched hardware error (_fault ends that)
                 self._join(i)
         except BusError as exc:
             self.log(f"{j.name} answered again but could not be set up: {exc}")

@@ -691,21 +691,14 @@ class EmulatedBus:
             return servo.get(name)
 
     def write_item(self, servo_id: int, name: str, value: int) -> None:
-        """Poke an item, bypassing access rules. Present Position, Present Temperature, Present
-        Input Voltage and Hardware Error Status set the physical state behind them."""
+        """Poke an item, bypassing access rules; Present Position moves the horn there. (Temperature,
+        voltage and hardware errors have their own calls, which also raise the alarms that follow.)"""
         with self._lock:
             servo = self._find(servo_id)
             now = self._sync()
             self._item(servo, name)
             if name == "Present Position":
                 servo.position = float(value)
-            elif name == "Present Temperature":
-                servo.temperature_c = float(value)
-            elif name == "Present Input Voltage":
-                servo.voltage_v = value * tables.VOLTAGE_V_PER_UNIT
-            elif name == "Hardware Error Status":
-                servo.set(name, 0)
-                servo.raise_error(HardwareError(value))
             else:
                 servo.set(name, value)
             servo.publish(now)

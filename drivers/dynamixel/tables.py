@@ -165,7 +165,8 @@ class ModelSpec:
 
 
 _COMMON_DEFAULTS = {
-    "ID": 1, "Baud Rate": 1, "Return Delay Time": 250, "Drive Mode": 0, "Operating Mode": 3, "Secondary(Shadow) ID": 255,
+    "ID": 1, "Baud Rate": 1, "Return Delay Time": 250, "Drive Mode": 0, "Operating Mode": 3,
+    "Secondary(Shadow) ID": 255,
     "Protocol Type": 2, "Homing Offset": 0, "Moving Threshold": 10, "PWM Limit": PWM_MAX, "Max Position Limit": 4095,
     "Min Position Limit": 0, "Shutdown": int(HardwareError.OVERHEATING | HardwareError.ELECTRICAL_SHOCK
                                              | HardwareError.OVERLOAD),
