@@ -46,6 +46,12 @@ class Preset:
     degree: Node             # how strongly the dominant hand is preferred, in [0, 1]
 
 
+def _set_role(params: np.ndarray, rows: np.ndarray, roles: np.ndarray) -> None:
+    """The role columns of ``rows`` from their roles (one of ROLES each; walking sets neither)."""
+    for role in ("speaking", "listening"):
+        params[rows, COLUMN[role]] = roles == role
+
+
 def load_preset(name_or_path: str | Path) -> Preset:
     """Read an agent preset by shipped name or path; validate every value and distribution."""
     path = config.resolve("agents", name_or_path)
@@ -141,9 +147,7 @@ class AgentModel:
             rows = np.array([i for i, p in enumerate(presets) if p is preset])
             for key, node in preset.values.items():
                 params[rows, COLUMN[key]] = _draw(node, rng, len(rows))
-            roles = _draw_choice(preset.role, ROLES, rng, len(rows))
-            for role in ("speaking", "listening"):
-                params[rows, COLUMN[role]] = roles == role
+            _set_role(params, rows, _draw_choice(preset.role, ROLES, rng, len(rows)))
             dominant_right[rows] = _draw_choice(preset.dominant, ("left", "right"), rng, len(rows)) == "right"
             degree[rows] = _draw(preset.degree, rng, len(rows))
         return cls(params, dominant_right, degree, physiology, [p.name for p in presets])
@@ -172,19 +176,22 @@ class AgentModel:
         for key, fraction in satisfies.items():
             self.params[agent, COLUMN[key]] *= 1.0 - fraction
 
+    def check_agent(self, agent: int) -> None:
+        """AmbleError unless ``agent`` is one of the model's."""
+        if not 0 <= agent < self.n:
+            raise AmbleError(f"agent {agent} does not exist (0..{self.n - 1})")
+
     def set(self, agent: int, name: str, value: float | str) -> None:
         """Change one agent's parameter while running (the API; a UI later).
 
         ``name`` is a parameter (value in [0, 1]), ``role`` (walking/speaking/listening)
         or ``handedness`` (degree in [0, 1]). Raises AmbleError for a bad name or value.
         """
-        if not 0 <= agent < self.n:
-            raise AmbleError(f"agent {agent} does not exist (0..{self.n - 1})")
+        self.check_agent(agent)
         if name == "role":
             if value not in ROLES:
                 raise AmbleError(f"role {value!r} is not one of: {', '.join(ROLES)}")
-            for role in ("speaking", "listening"):
-                self.params[agent, COLUMN[role]] = float(value == role)
+            _set_role(self.params, np.array([agent]), np.array([value]))
             return
         if isinstance(value, str) or not 0.0 <= value <= 1.0:
             raise AmbleError(f"{name} must be a number in [0, 1], got {value!r}")

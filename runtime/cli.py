@@ -205,7 +205,7 @@ def _write_motion(args: argparse.Namespace, rt: object) -> None:
     samples = rt.recorder.arrays()  # type: ignore[attr-defined]
     skeleton = getattr(rt.animation, "sk", None)  # type: ignore[attr-defined]
     if args.joints:
-        rt.recorder.save()  # type: ignore[attr-defined]
+        rt.recorder.save(samples)  # type: ignore[attr-defined]
         print(f"joints: {args.joints}")
     if skeleton is None:
         return

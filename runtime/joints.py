@@ -47,8 +47,8 @@ class JointRecorder:
             out["measured_names"] = np.array(self.measured_names, dtype=str)
         return out
 
-    def save(self) -> None:
-        arrays = self.arrays()
+    def save(self, arrays: dict[str, np.ndarray]) -> None:
+        """Write ``arrays()`` (already made by the caller: they are large) to the npz path."""
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             np.savez_compressed(self.path, **arrays)

@@ -108,8 +108,7 @@ class Runtime:
         """Queue a planned action now (the Python API for the planned queue)."""
         if action not in self.catalog.names:
             raise AmbleError(f"unknown action {action!r}; valid: {', '.join(self.catalog.names)}")
-        if not 0 <= agent < self.agents.n:
-            raise AmbleError(f"agent {agent} does not exist (0..{self.agents.n - 1})")
+        self.agents.check_agent(agent)
         index = self.catalog.index(action)
         if duration_s is None:
             duration_s = float(self.distribution.durations(np.array([index]), self.rng)[0])

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config
-from .agent import PARAMETERS
+from .agent import COLUMN, PARAMETERS
 from .catalog import Catalog
 
 
@@ -34,5 +34,5 @@ def load_modulation(catalog: Catalog, path: str | Path | None = None) -> Modulat
     weights = np.zeros((len(catalog), len(PARAMETERS)))
     for action, row in root["weights"].mapping(allowed=catalog.names).items():
         for param, w in row.mapping(allowed=PARAMETERS).items():
-            weights[catalog.index(action), PARAMETERS.index(param)] = w.number(-10.0, 10.0)
+            weights[catalog.index(action), COLUMN[param]] = w.number(-10.0, 10.0)
     return Modulation(weights)

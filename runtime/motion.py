@@ -15,7 +15,7 @@ import numpy as np
 from . import config
 from .catalog import Catalog
 from .config import Node
-from .resources import ARMS, Resource
+from .resources import ARMS, Resource, labels, union
 from .skeleton import Skeleton
 
 
@@ -63,14 +63,11 @@ def load_motions(catalog: Catalog, skeleton: Skeleton, path: str | Path | None =
     for spec in catalog.actions:
         node = root["actions"][spec.name].get("motion", {})
         fields = node.mapping(allowed=("hand", "head", "look", "torso"))
-        every = Resource(0)
-        for alt in spec.alternatives:
-            every |= alt
+        every = union(spec.alternatives)
         needs = {"hand": ARMS, "head": Resource.HEAD, "look": Resource.HEAD, "torso": Resource.UPPER_TORSO}
         for key, resource in needs.items():
             if key in fields and not every & resource:
-                raise fields[key].error(f"a part the action owns ({', '.join(r.label for r in Resource if every & r)})",
-                                        key)
+                raise fields[key].error(f"a part the action owns ({', '.join(labels(every))})", key)
         motions.append(Motion(
             hand=_hand(fields["hand"], skeleton) if "hand" in fields else None,
             head_rad=_head(fields["head"]) if "head" in fields else None,
