@@ -6,7 +6,6 @@ import argparse
 import os
 import signal
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from drivers.dynamixel import bus_cli  # noqa: E402
 
 from . import config  # noqa: E402
 from .errors import AmbleError, InputError  # noqa: E402
+from .progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "bus", "sim")  # bench/bench_NAME.py
@@ -224,29 +224,22 @@ def _write_motion(args: argparse.Namespace, rt: object) -> None:
 
 
 class _Progress:
-    """A one-line progress display on an interactive stderr, updated a few times a second."""
+    """The loop's ``on_tick`` without a video: simulated time, speed and, for a bus, its health."""
 
     def __init__(self, seconds: float, status: Callable[[], str] | None = None) -> None:
-        self.seconds, self.enabled, self.status = seconds, sys.stderr.isatty(), status
-        self.width = 60
-        self.start = self.last = time.monotonic()
+        self.seconds, self.status, self.line = seconds, status, ProgressLine()
 
     def __call__(self, rt: object) -> None:
-        now = time.monotonic()
-        if self.enabled and now - self.last >= 0.25:
-            self.last = now
+        if self.line.due():
             t_s = rt.t_s  # type: ignore[attr-defined]
-            line = f"\r  {t_s:8.1f} / {self.seconds:g} s  ({t_s / max(now - self.start, 1e-9):.1f}x real time)"
+            text = f"  {t_s:8.1f} / {self.seconds:g} s  ({self.line.speed(t_s):.1f}x real time)"
             if self.status is not None:  # a body with a bus: tick rate, overruns, comm errors, lost joints
                 stats = rt.stats  # type: ignore[attr-defined]
-                line += f"  {stats.ticks / max(now - self.start, 1e-9):.0f} ticks/s, {stats.overruns} overruns, " \
-                        f"{self.status()}"
-            print(line.ljust(self.width), end="", file=sys.stderr, flush=True)
-            self.width = max(self.width, len(line))
+                text += f"  {self.line.speed(stats.ticks):.0f} ticks/s, {stats.overruns} overruns, {self.status()}"
+            self.line.show(text)
 
     def done(self) -> None:
-        if self.enabled:
-            print("\r" + " " * self.width + "\r", end="", file=sys.stderr, flush=True)
+        self.line.clear()
 
 
 def _check(args: argparse.Namespace) -> int:

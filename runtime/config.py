@@ -13,6 +13,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .errors import ConfigError
@@ -151,6 +152,22 @@ class Node:
         if lo is not None and (v < lo or (lo_open and v == lo)) or hi is not None and v > hi:
             raise self.error(expected)
         return float(v)
+
+    def numbers(self, count: int, lo: float | None = None, hi: float | None = None,
+                expected: str | None = None) -> np.ndarray:
+        """A list of ``count`` numbers, each within [lo, hi], as an array; ``expected`` words the error."""
+        parts = self.seq()
+        if len(parts) != count:
+            raise self.error(expected or f"a list of {count} numbers")
+        return np.array([p.number(lo, hi) for p in parts])
+
+    def rgba(self) -> tuple[float, float, float, float]:
+        """A colour [r, g, b] or [r, g, b, a], each in 0..1 (alpha 1 when left out)."""
+        parts = self.seq()
+        if len(parts) not in (3, 4):
+            raise self.error("[r, g, b] or [r, g, b, a], each in 0..1")
+        values = [p.number(0.0, 1.0) for p in parts]
+        return values[0], values[1], values[2], values[3] if len(values) == 4 else 1.0
 
     def integer(self, lo: int | None = None, hi: int | None = None) -> int:
         v = self.value

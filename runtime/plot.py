@@ -52,9 +52,8 @@ def key_frames(skeleton: Skeleton, samples: dict[str, np.ndarray], events: list[
             side.plot([a[0], b[0]], [a[2], b[2]], color=_side(joint.name), lw=1.6)
             front.plot([a[1] + shift[1], b[1] + shift[1]], [a[2], b[2]], color=_side(joint.name), lw=1.6)
         for name in ("l_hand", "r_hand", "l_toe", "r_toe", "crown", "nose"):
-            j, offset = skeleton.sites[name]
-            end = pos[k, j] + rot[k, j] @ offset
-            base = pos[k, j]
+            base = pos[k, skeleton.sites[name][0]]
+            end = skeleton.site(name, rot[k: k + 1], pos[k: k + 1])[0]
             side.plot([base[0], end[0]], [base[2], end[2]], color=_side(name), lw=1.6)
             front.plot([base[1] + shift[1], end[1] + shift[1]], [base[2], end[2]], color=_side(name), lw=1.6)
         label = f"{t:.1f} s" + ("\n" + "\n".join(running) if running else "")

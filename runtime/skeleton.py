@@ -70,6 +70,12 @@ class Skeleton:
                          if dof is None or self.dofs[d].name.endswith("_" + dof)], dtype=int)
 
     @cached_property
+    def standing_height_m(self) -> float:
+        """The pelvis's height above the ground standing straight: thigh + shank + ankle above the heel."""
+        legs = sum(float(np.linalg.norm(self.joints[self.joint(f"l_{j}")].offset_m)) for j in ("knee", "ankle"))
+        return legs - float(self.sites["l_heel"][1][2])
+
+    @cached_property
     def lower_rad(self) -> np.ndarray:
         return limits(self.dofs)[0]
 
@@ -298,7 +304,7 @@ def joint_angles(joint: Joint, rot: np.ndarray, lower_rad: np.ndarray, upper_rad
     signs = joint.sign_array
     second = first + _HALF_TURN_AC
     second[:, 1] = np.pi - first[:, 1]
-    second = _wrap(second)
+    second = wrap_angle(second)
     best = None
     for candidate in (first * signs, second * signs):
         # np.minimum/np.maximum: np.clip's Python wrapper costs more than the work at small n.
@@ -344,7 +350,8 @@ _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
 _SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
 
 
-def _wrap(angle_rad: np.ndarray) -> np.ndarray:
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """The same angle in [-pi, pi)."""
     return (angle_rad + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -424,7 +431,4 @@ def load_body(name_or_path: str | Path = "puppet") -> Skeleton:
 
 
 def _vector(node: Node) -> np.ndarray:
-    parts = node.seq()
-    if len(parts) != 3:
-        raise node.error("[x, y, z]")
-    return np.array([p.number() for p in parts])
+    return node.numbers(3, expected="[x, y, z]")

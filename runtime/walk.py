@@ -41,7 +41,7 @@ class Walk:
         self.liftoff = self.feet.copy()
         self._placed = False
         self.lift_z = np.zeros((n_agents, 2))
-        self.root_z = np.full(n_agents, self.ankle_height_m + self.thigh_m + self.shank_m)
+        self.root_z = np.full(n_agents, skeleton.standing_height_m)
         self.root_m = np.column_stack([self.root_xy, self.root_z])  # the pelvis in the world, (n, 3)
         self._rows = np.arange(n_agents)
         self._gait_cols = [GAIT.index(g) for g in ("cadence_hz", "step_length_m", "lift_m", "lift_at", "knee_bend")]

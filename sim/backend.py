@@ -36,7 +36,7 @@ import numpy as np
 
 from drivers.backend import JointSpec, JointState, limits, safe_targets
 from runtime.errors import AmbleError
-from runtime.skeleton import Skeleton, load_body
+from runtime.skeleton import Skeleton, load_body, wrap_angle
 
 from .scene import Scene, build, load_scene
 from .urdf import Physique, load_physique, puppet_urdf
@@ -134,7 +134,7 @@ class SimBackend:
         build(c, self.scene)
         self._tmp = tempfile.TemporaryDirectory(prefix="amble-puppet-")
         start_m, heading = self.scene.placement(n_agents)
-        stand_m = self._standing_height_m()
+        stand_m = self.skeleton.standing_height_m
         flags = pb.URDF_USE_INERTIA_FROM_FILE
         if self.collisions:
             flags |= pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
@@ -197,11 +197,6 @@ class SimBackend:
                              f"that divides {self.physics_hz:g} Hz, e.g. --rate 30")
         return int(round(steps))
 
-    def _standing_height_m(self) -> float:
-        sk = self.skeleton
-        legs = sum(float(np.linalg.norm(sk.joints[sk.joint(f"l_{j}")].offset_m)) for j in ("knee", "ankle"))
-        return legs - float(sk.sites["l_heel"][1][2])
-
     def close(self) -> None:
         """Disconnect (nothing is left running); safe to call twice."""
         if self.client is not None:
@@ -240,7 +235,7 @@ class SimBackend:
         self._require_open()
         steps = self.physics_steps(dt_s)
         c = self.client
-        turn = (self._heading - self._heading_before + np.pi) % (2 * np.pi) - np.pi
+        turn = wrap_angle(self._heading - self._heading_before)
         for s in range(1, steps + 1):
             u = s / steps if self.interpolate else 1.0
             root = self._root_before + u * (self._root - self._root_before)

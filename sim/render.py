@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
 from runtime.errors import InputError
+from runtime.progress import ProgressLine
 
 from .scene import Camera
 
@@ -181,11 +181,8 @@ class Recording:
         self.fps = backend.scene.camera.fps  # type: ignore[attr-defined]
         self.video = VideoWriter(path, self.fps)
         self.total = int(math.floor(seconds * self.fps + 1e-9))
-        self.seconds, self.stream = seconds, stream
-        self.enabled = stream.isatty()
-        self.start = self.last = time.monotonic()
+        self.seconds, self.line = seconds, ProgressLine(stream)
         self._last_frame_s = 0.0
-        self._width = 0
 
     @property
     def frames(self) -> int:
@@ -196,22 +193,14 @@ class Recording:
         while self.frames < self.total and (self.frames + 1) / self.fps <= t_s + 1e-9:
             self.video.append(self.renderer.frame(t_s - self._last_frame_s))
             self._last_frame_s = t_s
-        now = time.monotonic()
-        if self.enabled and now - self.last >= 0.25:
-            self.last = now
-            self._bar(t_s, now)
-
-    def _bar(self, t_s: float, now: float) -> None:
-        done = self.frames / max(self.total, 1)
-        filled = int(round(30 * done))
-        line = (f"\r  rendering {self.video.path.name} [{'#' * filled}{'-' * (30 - filled)}] {100 * done:3.0f}%  "
-                f"{self.frames}/{self.total} frames  {t_s:.1f}/{self.seconds:g} s  "
-                f"{t_s / max(now - self.start, 1e-9):.1f}x real time")
-        print(line.ljust(self._width), end="", file=self.stream, flush=True)
-        self._width = max(self._width, len(line))
+        if self.line.due():
+            done = self.frames / max(self.total, 1)
+            filled = int(round(30 * done))
+            self.line.show(f"  rendering {self.video.path.name} [{'#' * filled}{'-' * (30 - filled)}] "
+                           f"{100 * done:3.0f}%  {self.frames}/{self.total} frames  {t_s:.1f}/{self.seconds:g} s  "
+                           f"{self.line.speed(t_s):.1f}x real time")
 
     def done(self) -> None:
         """Clear the progress bar and finish the file."""
-        if self.enabled and self._width:
-            print("\r" + " " * self._width + "\r", end="", file=self.stream, flush=True)
+        self.line.clear()
         self.video.close()

@@ -77,35 +77,35 @@ def load_scene(name_or_path: str | Path) -> Scene:
     root.mapping(allowed=("ground", "strips", "objects", "pedestrians", "camera", "physics_hz"))
     ground = root["ground"]
     ground.mapping(allowed=("size", "color"))
-    size = _numbers(ground["size"], 2, 1.0, 10000.0)
-    ground_box = Box(np.array([0.0, 0.0, -0.005]), np.array([*size, 0.01]), 0.0, _rgba(ground["color"]))
+    size = ground["size"].numbers(2, 1.0, 10000.0)
+    ground_box = Box(np.array([0.0, 0.0, -0.005]), np.array([*size, 0.01]), 0.0, ground["color"].rgba())
     boxes = []
     for _, strip in root.get("strips", {}).items():
         strip.mapping(allowed=("at", "size", "height", "color"))
         height = strip.get("height", 0.004).number(0.0, 100.0, lo_open=True)
-        boxes.append(Box(np.array([*_numbers(strip["at"], 2), height / 2]),
-                         np.array([*_numbers(strip["size"], 2, 0.0), height]), 0.0, _rgba(strip["color"])))
+        boxes.append(Box(np.array([*strip["at"].numbers(2), height / 2]),
+                         np.array([*strip["size"].numbers(2, 0.0), height]), 0.0, strip["color"].rgba()))
     objects = {}
     for name, node in root.get("objects", {}).items():
         node.mapping(allowed=("at", "yaw_deg", "look_at", "parts"))
-        at = np.array([*_numbers(node["at"], 2), 0.0])
+        at = np.array([*node["at"].numbers(2), 0.0])
         yaw = np.radians(node.get("yaw_deg", 0.0).number(-360.0, 360.0))
         turn = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-        objects[name] = at + turn @ _numbers(node["look_at"], 3)
+        objects[name] = at + turn @ node["look_at"].numbers(3)
         for part in node["parts"].seq():
             part.mapping(allowed=("box", "at", "color"))
-            boxes.append(Box(at + turn @ _numbers(part["at"], 3), _numbers(part["box"], 3, 0.0), float(yaw),
-                             _rgba(part["color"])))
+            boxes.append(Box(at + turn @ part["at"].numbers(3), part["box"].numbers(3, 0.0), float(yaw),
+                             part["color"].rgba()))
     walkers = root["pedestrians"]
     walkers.mapping(allowed=("slots", "repeat_back_m", "clothes"))
     slots, headings = [], []
     for slot in walkers["slots"].seq():
         slot.mapping(allowed=("at", "heading_deg"))
-        slots.append(_numbers(slot["at"], 2))
+        slots.append(slot["at"].numbers(2))
         headings.append(np.radians(slot["heading_deg"].number(-360.0, 360.0)))
     if not slots:
         raise walkers["slots"].error("at least one start slot", [])
-    clothes = tuple({surface: _rgba(c) for surface, c in outfit.items()}
+    clothes = tuple({surface: c.rgba() for surface, c in outfit.items()}
                     for outfit in walkers.get("clothes", []).seq())
     physics = root["physics_hz"].number(30.0, 10000.0) if root.has("physics_hz") else None
     return Scene(path.stem, ground_box, tuple(boxes), objects, np.array(slots), np.array(headings),
@@ -118,7 +118,7 @@ def _camera(node: Node) -> Camera:
     size = node["size"].seq()
     if len(size) != 2:
         raise node["size"].error("[width, height] in pixels")
-    distance = _numbers(node["distance_m"], 2, 0.5, 1000.0)
+    distance = node["distance_m"].numbers(2, 0.5, 1000.0)
     if distance[0] > distance[1]:
         raise node["distance_m"].error("[at least, at most] with at least <= at most")
     return Camera(
@@ -130,21 +130,6 @@ def _camera(node: Node) -> Camera:
         smoothing_s=node["smoothing_s"].number(0.0, 60.0),
         follow_heading_rad=float(np.radians(node["follow_heading_deg"].number(-360.0, 360.0)))
         if node.has("follow_heading_deg") else None)
-
-
-def _numbers(node: Node, n: int, lo: float | None = None, hi: float | None = None) -> np.ndarray:
-    parts = node.seq()
-    if len(parts) != n:
-        raise node.error(f"a list of {n} numbers")
-    return np.array([p.number(lo, hi) for p in parts])
-
-
-def _rgba(node: Node) -> RGBA:
-    parts = node.seq()
-    if len(parts) not in (3, 4):
-        raise node.error("[r, g, b] or [r, g, b, a], each in 0..1")
-    values = [p.number(0.0, 1.0) for p in parts]
-    return (values[0], values[1], values[2], values[3] if len(values) == 4 else 1.0)
 
 
 _TILE_M = 6.0  # ER_TINY_RENDERER slows down badly on triangles far larger than the view: big boxes go in tiles

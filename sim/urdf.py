@@ -66,7 +66,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
     total_kg = root["mass_kg"].number(1.0, 500.0)
     motor = root["motor"]
     motor.mapping(allowed=("position_gain", "velocity_gain", "limit_margin_rad"))
-    colors = {name: _rgba(node) for name, node in root["colors"].items()}
+    colors = {name: node.rgba() for name, node in root["colors"].items()}
     names = [j.name for j in skeleton.joints]
     spine = {skeleton.joints[j].name for j in skeleton.spine}
 
@@ -107,19 +107,8 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
         effort_nm=effort, mass_kg=masses, shapes=shapes, colors=colors)
 
 
-def _rgba(node: Node) -> tuple[float, float, float, float]:
-    parts = node.seq()
-    if len(parts) != 4:
-        raise node.error("[r, g, b, a] with each in 0..1")
-    r, g, b, a = (p.number(0.0, 1.0) for p in parts)
-    return r, g, b, a
-
-
 def _point(node: Node, scale: float, mirror: bool) -> np.ndarray:
-    parts = node.seq()
-    if len(parts) != 3:
-        raise node.error("[x, y, z] in metres")
-    return np.array([p.number(-5.0, 5.0) for p in parts]) * scale * ([1, -1, 1] if mirror else 1)
+    return node.numbers(3, -5.0, 5.0, "[x, y, z] in metres") * scale * ([1, -1, 1] if mirror else 1)
 
 
 def _shape(node: Node, scale: float, colors: dict[str, object], mirror: bool) -> Shape:
