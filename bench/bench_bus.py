@@ -23,7 +23,7 @@ import time
 from dynamixel_sdk import COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler, PortHandler
 
 from drivers.dynamixel import tables
-from drivers.dynamixel.bus_cli import SERIAL_TIMEOUT_S, rig_servos
+from drivers.dynamixel.bus_cli import rig_servos
 
 RIG = "upper_body_xl430"
 BAUD = 1_000_000
@@ -53,7 +53,7 @@ class Client:
         self.port = PortHandler(port_name)
         if not self.port.openPort() or not self.port.setBaudRate(BAUD):
             raise SystemExit(f"cannot open {port_name}")
-        self.port.ser.timeout = SERIAL_TIMEOUT_S
+        self.port.ser.timeout = tables.SERIAL_TIMEOUT_S
         self.ph = PacketHandler(2.0)
         self.ids = ids
         for i in ids:  # start-up: return delay 0 is an EEPROM write, so with torque off

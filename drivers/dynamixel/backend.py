@@ -45,7 +45,6 @@ if TYPE_CHECKING:
 _GOAL, _POSITION = "Goal Position", "Present Position"
 _RAD_S_PER_VELOCITY_UNIT = tables.VELOCITY_RPM_PER_UNIT * 2 * math.pi / 60
 _RAD_S2_PER_ACCELERATION_UNIT = tables.ACCELERATION_RPM2_PER_UNIT * 2 * math.pi / 3600
-_SERIAL_TIMEOUT_S = 0.001  # the SDK opens the port with timeout 0 and busy-polls: one whole core
 _SHUTDOWN_ERRORS = (tables.HardwareError.OVERHEATING | tables.HardwareError.OVERLOAD
                     | tables.HardwareError.ELECTRICAL_SHOCK | tables.HardwareError.MOTOR_ENCODER)
 _SYSFS_USB_SERIAL = Path("/sys/bus/usb-serial/devices")
@@ -233,7 +232,7 @@ class DynamixelBackend:
                            "(pass --port, or --port emulated to try without hardware)") from None
         if not opened:
             raise BusError(f"cannot open {self.port_name} at {self.baud_bps} bps (a baud rate the SDK supports?)")
-        port.ser.timeout = _SERIAL_TIMEOUT_S
+        port.ser.timeout = tables.SERIAL_TIMEOUT_S
         latency_ms, warning = latency_timer_warning(self.port_name)
         port.latency_ms = max(self.rig.bus.latency_ms, latency_ms or 0.0)
         if warning:

@@ -22,10 +22,7 @@ from runtime.errors import BusError, InputError
 from . import tables
 
 SCAN_BAUDS = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000, 4_000_000)  # tried in order without --baud
-SERIAL_TIMEOUT_S = 0.001  # the SDK opens ports with timeout 0 and busy-polls a whole core (DESIGN.md)
-PRESENT_POSITION = 132  # X-series address and size used to try Fast Sync Read
-PRESENT_POSITION_BYTES = 4
-HARDWARE_ERROR_STATUS = 70
+_X_SERIES = tables.control_table("XL430-W250")  # every X-series model has these items at these addresses
 
 
 def add_bus_parser(subparsers: Any) -> None:
@@ -100,16 +97,17 @@ def scan(port_name: str, bauds: tuple[int, ...] = SCAN_BAUDS) -> tuple[int, list
             if not port.setBaudRate(baud):
                 raise BusError(f"baud {baud} is not supported by the Dynamixel SDK; use one of: "
                                f"{', '.join(map(str, SCAN_BAUDS))}")
-            port.ser.timeout = SERIAL_TIMEOUT_S  # setBaudRate reopens the port with timeout 0
+            port.ser.timeout = tables.SERIAL_TIMEOUT_S  # setBaudRate reopens the port with timeout 0
             answered, _ = ph.broadcastPing(port)
             if not answered:
                 continue
             found = []
             for servo_id, (model_number, firmware) in sorted(answered.items()):
-                group = GroupSyncRead(port, ph, PRESENT_POSITION, PRESENT_POSITION_BYTES)
+                position = _X_SERIES["Present Position"]  # read to try Fast Sync Read
+                group = GroupSyncRead(port, ph, position.address, position.size)
                 group.addParam(servo_id)
                 fast = group.fastSyncRead() == COMM_SUCCESS
-                error, result, _ = ph.read1ByteTxRx(port, servo_id, HARDWARE_ERROR_STATUS)
+                error, result, _ = ph.read1ByteTxRx(port, servo_id, _X_SERIES["Hardware Error Status"].address)
                 found.append(Found(servo_id, model_number, firmware, fast,
                                    error if result == COMM_SUCCESS else None))
             return baud, found

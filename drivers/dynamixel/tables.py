@@ -23,6 +23,7 @@ from runtime.errors import BusError
 HEADER = b"\xff\xff\xfd\x00"  # 0xFF 0xFF 0xFD, then the reserved byte 0x00
 BROADCAST_ID = 0xFE
 MAX_ID = 252
+SERIAL_TIMEOUT_S = 0.001  # the SDK opens ports with timeout 0 and busy-polls a whole core: set this instead
 MAX_PACKET_LENGTH = 1024  # the Length field's largest value the SDK accepts (RXPACKET_MAX_LEN)
 BITS_PER_BYTE = 10  # start bit, 8 data bits, stop bit: the wire time of one byte is 10 / baud
 
