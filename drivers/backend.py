@@ -1,20 +1,21 @@
-"""The Backend protocol every body implements, and the joint description it drives."""
+"""The Backend protocol every body implements, and the optional capabilities a body declares.
+
+A backend drives joints described by ``runtime.body.joints.JointSpec``. Beyond the
+protocol's lifecycle (construct without I/O, ``open``, write/advance/read each tick,
+``close`` always), a body may have capabilities, each a small Protocol below. The
+runtime checks them once when it is given the backend (``isinstance`` against these
+runtime-checkable Protocols), never by probing each tick (docs/architecture.md).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class JointSpec:
-    name: str
-    min_rad: float
-    max_rad: float
-    max_velocity_rad_s: float  # safety: no target may move the joint faster than this
+from runtime.behaviour.resources import Resource
+from runtime.body.joints import JointSpec
 
 
 @dataclass(frozen=True)
@@ -26,13 +27,28 @@ class JointState:
     faults: dict[str, str]
 
 
+@dataclass(frozen=True)
+class FaultEvent:
+    """Something happened to one joint; the loop stamps the time and writes it to the trace."""
+
+    joint: str           # "" for the whole bus
+    servo_id: int
+    kind: str            # lost | recovered | overload | overheating | electrical_shock | motor_encoder |
+                         # input_voltage | watchdog
+    resources: Resource  # what the joint serves (to disable on lost/faulted, enable on recovered)
+    message: str
+
+
+@runtime_checkable
 class Backend(Protocol):
     """A body: construct without I/O, ``open``, then write/advance/read each tick, ``close`` always.
 
     ``close`` leaves the body safe (servos: eased to rest, torque off) and may be called twice.
+    ``wall_clock`` is True for hardware, whose time moves by itself: the loop then follows the wall clock.
     """
 
     joints: tuple[JointSpec, ...]
+    wall_clock: bool
 
     def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None: ...
 
@@ -47,26 +63,27 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
-@lru_cache(maxsize=32)
-def limits(joints: tuple[JointSpec, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per joint: min_rad, max_rad, max_velocity_rad_s as (n_joints,) arrays (read-only, built once)."""
-    out = (np.array([j.min_rad for j in joints], dtype=float), np.array([j.max_rad for j in joints], dtype=float),
-           np.array([j.max_velocity_rad_s for j in joints], dtype=float))
-    for a in out:
-        a.flags.writeable = False  # shared by every caller
-    return out
+@runtime_checkable
+class WalksInWorld(Protocol):
+    """A body that walks in a world (the simulated puppet) takes each tick's root motion."""
+
+    def set_root(self, root_m: np.ndarray, heading_rad: np.ndarray) -> None:
+        """root_m: (n_agents, 3) pelvis positions in the world; heading_rad: (n_agents,)."""
 
 
-def safe_targets(targets_rad: np.ndarray, previous_rad: np.ndarray, joints: tuple[JointSpec, ...],
-                 dt_s: float) -> np.ndarray:
-    """Targets clamped to position limits and to what the velocity limits allow in dt_s.
+@runtime_checkable
+class LosesJoints(Protocol):
+    """A body that can lose joints (a servo rig): which resources its lost joints serve, and what happened."""
 
-    targets_rad, previous_rad: (n_agents, n_joints). Raises ValueError on NaN or inf,
-    since a non-finite target means the computation above is broken.
-    """
-    if not np.all(np.isfinite(targets_rad)):
-        bad = sorted({joints[j].name for j in np.argwhere(~np.isfinite(targets_rad))[:, 1]})
-        raise ValueError(f"non-finite joint targets refused for: {', '.join(bad)}")
-    lo, hi, vmax = limits(joints)
-    step = vmax * dt_s
-    return np.clip(np.clip(targets_rad, previous_rad - step, previous_rad + step), lo, hi)
+    def lost_resources(self) -> Resource:
+        """The resources served by joints that are lost or faulted now."""
+
+    def fault_events(self) -> list[FaultEvent]:
+        """Fault and recovery events since the last call."""
+
+
+@runtime_checkable
+class Reports(Protocol):
+    """A body with a health line for the progress display and the end of a run (bus rate, comm errors, slip)."""
+
+    def status(self) -> str: ...

@@ -20,9 +20,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from runtime.errors import AmbleError
+from runtime.base.errors import AmbleError
 
-from .backend import Backend, JointSpec, limits
+from runtime.body.joints import JointSpec, limits
+
+from .backend import Backend
 
 
 class ConformanceError(AssertionError):
@@ -90,7 +92,7 @@ class _Driver:
 
     def __init__(self, backend: Backend, joints: tuple[JointSpec, ...], dt_s: float, tolerance_rad: float) -> None:
         self.backend, self.joints, self.dt_s, self.tol = backend, joints, dt_s, tolerance_rad
-        self.wall_clock = bool(getattr(backend, "wall_clock", False))
+        self.wall_clock = backend.wall_clock
         self.lo, self.hi, self.vmax = limits(joints)
         self.last = np.zeros(len(joints))
         self.last_s = 0.0

@@ -8,10 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backend import JointSpec, JointState, limits, safe_targets
+from runtime.body.joints import JointSpec, limits, safe_targets
+
+from .backend import JointState
 
 
 class RecordBackend:
+    wall_clock = False  # an ideal body: simulated time moves only in ``advance``
+
     def __init__(self) -> None:
         self.joints: tuple[JointSpec, ...] = ()
         self._position = np.zeros((0, 0))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-from runtime.errors import AmbleError
+from runtime.base.errors import AmbleError
 
 from .backend import Backend
 

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime import config
-from runtime.config import Node
-from runtime.errors import AmbleError
-from runtime.resources import BY_LABEL, Resource, union
+from runtime.base import config
+from runtime.base.config import Node
+from runtime.base.errors import AmbleError
+from runtime.behaviour.resources import BY_LABEL, Resource, union
 
-from .backend import JointSpec
+from runtime.body.joints import JointSpec
 from .dynamixel import tables
 
 
@@ -142,7 +142,7 @@ def ticks_to_rad(ticks: np.ndarray, zero_ticks: np.ndarray, direction: np.ndarra
 
 def canonical_names(body: str) -> tuple[str, ...]:
     """DOF names of the canonical skeleton a rig maps from (``configs/bodies/<body>.yaml``)."""
-    from runtime.skeleton import load_body
+    from runtime.body.skeleton import load_body
 
     return load_body(body).names
 

@@ -18,9 +18,9 @@ import numpy as np  # noqa: E402
 import runtime  # noqa: E402
 from drivers.dynamixel import bus_cli  # noqa: E402
 
-from . import config  # noqa: E402
-from .errors import AmbleError, InputError  # noqa: E402
-from .progress import ProgressLine  # noqa: E402
+from .base import config  # noqa: E402
+from runtime.base.errors import AmbleError, InputError  # noqa: E402
+from runtime.output.progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "bus", "sim")  # bench/bench_NAME.py
@@ -110,14 +110,14 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     from drivers import registry
 
-    from .agent import AgentModel, load_physiology, load_preset
-    from .catalog import load_catalog
-    from .distribution import load_distribution
-    from .joints import JointRecorder
+    from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
+    from runtime.behaviour.catalog import load_catalog
+    from runtime.behaviour.distribution import load_distribution
+    from runtime.output.samples import JointRecorder
     from .loop import Runtime
-    from .modulation import load_modulation
-    from .script import load_script
-    from .trace import TraceWriter
+    from runtime.behaviour.modulation import load_modulation
+    from runtime.behaviour.script import load_script
+    from runtime.output.trace import TraceWriter
 
     if args.agents < 1:
         raise InputError(f"--agents must be at least 1, got {args.agents}")
@@ -200,7 +200,7 @@ def _world(args: argparse.Namespace) -> tuple[dict, dict, tuple[int, int]]:
 
 def _write_motion(args: argparse.Namespace, rt: object) -> None:
     """The optional outputs made from the recorded joint samples: npz, BVH, key-frame picture."""
-    from .trace import read_trace
+    from runtime.output.trace import read_trace
 
     samples = rt.recorder.arrays()  # type: ignore[attr-defined]
     skeleton = getattr(rt.animation, "sk", None)  # type: ignore[attr-defined]
@@ -211,12 +211,12 @@ def _write_motion(args: argparse.Namespace, rt: object) -> None:
         return
     k = args.view_agent
     if args.bvh:
-        from .bvh import write_bvh
+        from runtime.output.bvh import write_bvh
         write_bvh(args.bvh, skeleton, samples["targets_rad"][:, k].astype(float), samples["root_m"][:, k],
                   samples["heading_rad"][:, k], rt.period_s)  # type: ignore[attr-defined]
         print(f"bvh: {args.bvh} (agent {k})")
     if args.plot:
-        from .plot import key_frames
+        from runtime.output.plot import key_frames
         _, events, _ = read_trace(args.trace)
         key_frames(skeleton, samples, events, args.plot, k,
                    title=f"amble: agent {k} ({rt.agents.presets[k]})")  # type: ignore[attr-defined]
@@ -243,12 +243,12 @@ class _Progress:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from .agent import load_physiology, load_preset
-    from .catalog import load_catalog
-    from .distribution import load_distribution
-    from .fit import fit_table
-    from .modulation import load_modulation
-    from .script import load_script
+    from runtime.behaviour.agent import load_physiology, load_preset
+    from runtime.behaviour.catalog import load_catalog
+    from runtime.behaviour.distribution import load_distribution
+    from runtime.behaviour.fit import fit_table
+    from runtime.behaviour.modulation import load_modulation
+    from runtime.behaviour.script import load_script
 
     catalog = load_catalog()
     root = config.config_root()
@@ -296,9 +296,9 @@ def _kind(path: Path) -> str | None:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from .catalog import load_catalog
-    from .distribution import fit
-    from .fit import fit_table, read_annotations, write_observations
+    from runtime.behaviour.catalog import load_catalog
+    from runtime.behaviour.distribution import fit
+    from runtime.behaviour.fit import fit_table, read_annotations, write_observations
 
     mapping = {}
     for item in args.map:
@@ -333,8 +333,8 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from .report import summarize, timeline
-    from .trace import read_trace
+    from runtime.output.report import summarize, timeline
+    from runtime.output.trace import read_trace
 
     header, events, summary = read_trace(args.trace)
     print(summarize(header, events, summary))

@@ -20,19 +20,19 @@ import numpy as np
 
 import runtime
 
-from .agent import AgentModel
-from .animation import Animation, BodyAnimation
-from .behavior import StochasticBehavior
-from .catalog import Catalog
-from .distribution import Distribution
-from .errors import AmbleError
-from .execution import ActionExecution
-from .modulation import Modulation
-from .joints import JointRecorder
-from .par import Event, EventKind, QueueName
-from .resources import Resource
-from .script import PlannedAction
-from .trace import TraceWriter
+from runtime.behaviour.agent import AgentModel
+from runtime.body.animation import Animation, BodyAnimation
+from runtime.behaviour.stochastic import StochasticBehavior
+from runtime.behaviour.catalog import Catalog
+from runtime.behaviour.distribution import Distribution
+from runtime.base.errors import AmbleError
+from runtime.behaviour.execution import ActionExecution
+from runtime.behaviour.modulation import Modulation
+from runtime.output.samples import JointRecorder
+from runtime.behaviour.par import Event, EventKind, QueueName
+from runtime.behaviour.resources import Resource
+from runtime.behaviour.script import PlannedAction
+from runtime.output.trace import TraceWriter
 
 _FLUSH_EVERY_S = 0.5  # wall-clock seconds between trace flushes (the contract is at most 1 s)
 
@@ -51,9 +51,9 @@ def default_animation(catalog: Catalog, agents: AgentModel, rng: np.random.Gener
     objects: name -> world point (3,) that look-around can target; start_m (n_agents, 3) and
     heading_rad (n_agents,): where each agent starts walking (a scene's placement).
     """
-    from .motion import load_motions
-    from .skeleton import load_body
-    from .style import load_styles
+    from runtime.body.motion import load_motions
+    from runtime.body.skeleton import load_body
+    from runtime.body.style import load_styles
 
     skeleton = load_body()
     return BodyAnimation(skeleton, load_styles(), load_motions(catalog, skeleton), catalog, agents, rng,

@@ -34,9 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.backend import JointSpec, JointState, limits, safe_targets
-from runtime.errors import AmbleError
-from runtime.skeleton import Skeleton, load_body, wrap_angle
+from drivers.backend import JointState
+from runtime.body.joints import JointSpec, limits, safe_targets
+from runtime.base.errors import AmbleError
+from runtime.body.skeleton import Skeleton, load_body, wrap_angle
 
 from .scene import Scene, build, load_scene
 from .urdf import Physique, load_physique, puppet_urdf

@@ -7,7 +7,7 @@ window follows the agent.
 
 from __future__ import annotations
 
-from runtime.agent import EMOTIONS, AgentModel, COLUMN
+from runtime.behaviour.agent import EMOTIONS, AgentModel, COLUMN
 
 
 class EmotionSliders:

@@ -18,8 +18,8 @@ from typing import TextIO
 
 import numpy as np
 
-from runtime.errors import InputError
-from runtime.progress import ProgressLine
+from runtime.base.errors import InputError
+from runtime.output.progress import ProgressLine
 
 from .scene import Camera
 

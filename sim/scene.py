@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime import config
-from runtime.config import Node
+from runtime.base import config
+from runtime.base.config import Node
 
 RGBA = tuple[float, float, float, float]
 

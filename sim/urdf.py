@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime import config
-from runtime.config import Node
-from runtime.skeleton import Skeleton, euler
+from runtime.base import config
+from runtime.base.config import Node
+from runtime.body.skeleton import Skeleton, euler
 
 ROOT_LINK = "root"
 _SHAPE_KINDS = ("box", "capsule", "sphere")

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.animation import TimedAnimation
-from runtime.agent import AgentModel, load_physiology, load_preset
-from runtime.catalog import Catalog, load_catalog
-from runtime.distribution import load_distribution
+from runtime.body.animation import TimedAnimation
+from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
+from runtime.behaviour.catalog import Catalog, load_catalog
+from runtime.behaviour.distribution import load_distribution
 from runtime.loop import Runtime
-from runtime.modulation import load_modulation
-from runtime.par import EventKind
+from runtime.behaviour.modulation import load_modulation
+from runtime.behaviour.par import EventKind
 
 
 def make_runtime(preset: str, n_agents: int, seed: int, rate_hz: float = 30.0, *,

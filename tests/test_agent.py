@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from helpers import make_runtime
-from runtime.agent import COLUMN, EMOTIONS, STYLES, AgentModel, load_physiology, load_preset
-from runtime.errors import AmbleError
-from runtime.par import EventKind
-from runtime.resources import Resource
+from runtime.behaviour.agent import COLUMN, EMOTIONS, STYLES, AgentModel, load_physiology, load_preset
+from runtime.base.errors import AmbleError
+from runtime.behaviour.par import EventKind
+from runtime.behaviour.resources import Resource
 
 PHYSIOLOGY = load_physiology()
 

@@ -8,16 +8,16 @@ from helpers import make_runtime
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.agent import STYLES, AgentModel, load_physiology, load_preset
-from runtime.animation import BodyAnimation
-from runtime.catalog import load_catalog
-from runtime.ik import swivel_direction, two_bone
-from runtime.motion import load_motions
-from runtime.par import PAR, QueueName
-from runtime.resources import Resource
-from runtime.skeleton import joint_angles, load_body, local_rotation
-from runtime.style import GAIT, STYLE_DOFS, curve, load_styles
-from runtime.walk import Walk
+from runtime.behaviour.agent import STYLES, AgentModel, load_physiology, load_preset
+from runtime.body.animation import BodyAnimation
+from runtime.behaviour.catalog import load_catalog
+from runtime.body.ik import swivel_direction, two_bone
+from runtime.body.motion import load_motions
+from runtime.behaviour.par import PAR, QueueName
+from runtime.behaviour.resources import Resource
+from runtime.body.skeleton import joint_angles, load_body, local_rotation
+from runtime.body.style import GAIT, STYLE_DOFS, curve, load_styles
+from runtime.body.walk import Walk
 
 SK = load_body()
 STYLE_FILES = load_styles()
@@ -329,7 +329,7 @@ def test_blend_goes_from_walking_to_the_action_and_back() -> None:
 def test_bvh_reads_back_in_an_independent_parser(tmp_path) -> None:
     import bvhio  # an independent BVH reader from PyPI
 
-    from runtime.bvh import write_bvh
+    from runtime.output.bvh import write_bvh
     rng = np.random.default_rng(5)
     frames = 12
     q = rng.uniform(SK.lower_rad, SK.upper_rad, (frames, len(SK.dofs))) * 0.7

@@ -5,14 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.backend import JointSpec, JointState
+from drivers.backend import JointState
+from runtime.body.joints import JointSpec
 from drivers.conformance import ConformanceError, check_backend
 from drivers.dynamixel.backend import DynamixelBackend
 from drivers.dynamixel.emulator import EmulatedBus, ServoSpec
 from drivers.record import RecordBackend
 from drivers.registry import make
 from drivers.rig import load_rig
-from runtime.skeleton import load_body
+from runtime.body.skeleton import load_body
 
 JOINTS = (JointSpec("a", -1.0, 1.0, 2.0), JointSpec("b", 0.0, 2.0, 5.0), JointSpec("c", -0.5, 0.2, 1.0))
 

@@ -21,14 +21,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_rig import rig_variant
 
-from drivers.backend import JointSpec
+from runtime.body.joints import JointSpec
 from drivers.dynamixel import tables
 from drivers.dynamixel.backend import DynamixelBackend
 from drivers.dynamixel.emulator import EmulatedBus, Fault, PacketReader, ServoSpec, WireRecord
 from drivers.rig import Rig, load_rig
-from runtime.errors import AmbleError, BusError
-from runtime.resources import Resource
-from runtime.skeleton import load_body
+from runtime.base.errors import AmbleError, BusError
+from runtime.behaviour.resources import Resource
+from runtime.body.skeleton import load_body
 
 from helpers import make_runtime
 

@@ -26,7 +26,7 @@ from drivers.dynamixel.emulator import (EmulatedBus, Fault, FaultRates, PacketRe
                                         crc16, encode_packet, status_packet, stuff, unstuff)
 from drivers.dynamixel.tables import ALERT_BIT, HardwareError, Instruction, StatusError
 from runtime import cli
-from runtime.errors import BusError
+from runtime.base.errors import BusError
 
 BAUD = 1_000_000
 A = {name: item.address for name, item in tables.control_table("XL430-W250").items.items()}  # X430 share these

@@ -6,12 +6,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.behavior import StochasticBehavior
-from runtime.catalog import load_catalog
-from runtime.distribution import load_distribution
-from runtime.execution import ActionExecution
-from runtime.par import PAR, EventKind, QueueName
-from runtime.resources import ALL, Resource, union
+from runtime.behaviour.stochastic import StochasticBehavior
+from runtime.behaviour.catalog import load_catalog
+from runtime.behaviour.distribution import load_distribution
+from runtime.behaviour.execution import ActionExecution
+from runtime.behaviour.par import PAR, EventKind, QueueName
+from runtime.behaviour.resources import ALL, Resource, union
 
 CATALOG = load_catalog()
 BEHAVIOR = StochasticBehavior(CATALOG, load_distribution("default", CATALOG))

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.catalog import Catalog, load_catalog
-from runtime.distribution import Observations, fit, load_observations
-from runtime.errors import InputError
-from runtime.distribution import DEFAULT_DURATION_S
-from runtime.fit import fit_table, read_annotations, write_observations
+from runtime.behaviour.catalog import Catalog, load_catalog
+from runtime.behaviour.distribution import Observations, fit, load_observations
+from runtime.base.errors import InputError
+from runtime.behaviour.distribution import DEFAULT_DURATION_S
+from runtime.behaviour.fit import fit_table, read_annotations, write_observations
 
 N_SUBJECTS = 60
 WINDOW_S = 120.0

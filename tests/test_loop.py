@@ -13,9 +13,9 @@ import numpy as np
 
 import runtime.loop
 from helpers import make_runtime
-from runtime.agent import COLUMN
-from runtime.behavior import StochasticBehavior
-from runtime.par import EventKind
+from runtime.behaviour.agent import COLUMN
+from runtime.behaviour.stochastic import StochasticBehavior
+from runtime.behaviour.par import EventKind
 
 
 class FakeWallClock:
@@ -131,8 +131,8 @@ def test_a_faulted_servo_stops_its_resource_and_is_traced(tmp_path: Path) -> Non
     from drivers.dynamixel.backend import DynamixelBackend
     from drivers.dynamixel.emulator import EmulatedBus, ServoSpec
     from drivers.rig import load_rig
-    from runtime.resources import Resource
-    from runtime.trace import TraceWriter, read_trace
+    from runtime.behaviour.resources import Resource
+    from runtime.output.trace import TraceWriter, read_trace
 
     rig = load_rig("upper_body_xl430")
     with EmulatedBus([ServoSpec(j.servo_id, j.model.name) for j in rig.joints], baud=1_000_000) as bus:

@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 
 from drivers.dynamixel.backend import latency_timer_warning
 from drivers.rig import RigMap, load_rig, rad_to_ticks, ticks_to_rad
-from runtime.errors import ConfigError
-from runtime.resources import Resource
-from runtime.skeleton import load_body
+from runtime.base.errors import ConfigError
+from runtime.behaviour.resources import Resource
+from runtime.body.skeleton import load_body
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "configs" / "rigs" / "upper_body_xl430.yaml"

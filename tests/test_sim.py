@@ -21,9 +21,9 @@ import yourdfpy
 from drivers.conformance import check_backend
 from drivers.registry import make
 from helpers import make_runtime
-from runtime.errors import AmbleError
+from runtime.base.errors import AmbleError
 from runtime.loop import Runtime
-from runtime.skeleton import load_body
+from runtime.body.skeleton import load_body
 from sim.backend import SimBackend
 from sim.render import Renderer
 from sim.scene import load_scene

@@ -14,7 +14,7 @@ import pytest
 from scipy import stats
 
 from helpers import count_events, make_runtime
-from runtime.catalog import load_catalog
+from runtime.behaviour.catalog import load_catalog
 
 ALPHA = 1e-3  # significance of every test in this file
 

@@ -32,11 +32,12 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
-from runtime.errors import AmbleError, BusError
-from runtime.resources import Resource, labels
+from runtime.base.errors import AmbleError, BusError
+from runtime.behaviour.resources import Resource, labels
 
-from ..backend import JointSpec, JointState, safe_targets
-from ..rig import Rig, RigJoint, RigMap, load_rig, rad_to_ticks, ticks_to_rad
+from drivers.backend import FaultEvent, JointState
+from runtime.body.joints import JointSpec, safe_targets
+from drivers.rig import Rig, RigJoint, RigMap, load_rig, rad_to_ticks, ticks_to_rad
 from . import tables
 
 if TYPE_CHECKING:
@@ -76,17 +77,6 @@ class BusStats:
     retries: int = 0             # group reads tried again within the same tick
     read_mode: str = "fast sync read"
 
-
-@dataclass(frozen=True)
-class FaultEvent:
-    """Something happened to one joint; the loop stamps the time and writes it to the trace."""
-
-    joint: str           # "" for the whole bus
-    servo_id: int
-    kind: str            # lost | recovered | overload | overheating | electrical_shock | motor_encoder |
-                         # input_voltage | watchdog
-    resources: Resource  # what the joint serves (to disable on lost/faulted, enable on recovered)
-    message: str
 
 
 def latency_timer_warning(port: str, sysfs: Path = _SYSFS_USB_SERIAL) -> tuple[float | None, str | None]:

@@ -17,7 +17,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-from runtime.errors import BusError, InputError
+from runtime.base.errors import BusError, InputError
 
 from . import tables
 
@@ -156,7 +156,7 @@ def rig_servos(name_or_path: str) -> tuple[list[tuple[int, str]], int]:
 
     Loads and validates the whole rig (``drivers.rig.load_rig``); raises ConfigError naming file and key.
     """
-    from ..rig import load_rig
+    from drivers.rig import load_rig
 
     rig = load_rig(name_or_path)
     return [(j.servo_id, j.model.name) for j in rig.joints], rig.bus.baud_bps

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.errors import BusError
+from runtime.base.errors import BusError
 
 from . import tables
 from .tables import (ALERT_BIT, BAUD_RATE_BPS, BITS_PER_BYTE, BROADCAST_ID, EEPROM_END, HEADER, MAX_ID,

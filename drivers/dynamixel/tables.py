@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from runtime.errors import BusError
+from runtime.base.errors import BusError
 
 # -- Protocol 2.0 --------------------------------------------------------------------------
 

@@ -16,9 +16,9 @@ from typing import Any
 
 from scipy import stats
 
-from .errors import InputError
+from runtime.base.errors import InputError
 from .plot import save
-from .resources import SINGLE, Resource
+from runtime.behaviour.resources import SINGLE, Resource
 
 _LOW_EXPECTED = 5.0  # below this the chi-square approximation is rough; the table says so
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, special, stats
 
-from . import config
+from runtime.base import config
 from .catalog import Catalog
 
 _MAX_LOG_SHAPE = 12.0  # k above e**12 is indistinguishable from no dispersion

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from runtime.base.errors import InputError
 
 
 class JointRecorder:

@@ -19,12 +19,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import config
-from .config import Node
+from runtime.base import config
+from runtime.base.config import Node
 
 if TYPE_CHECKING:
     from .catalog import ActionSpec
-from .errors import AmbleError
+from runtime.base.errors import AmbleError
 
 EMOTIONS = ("happy", "sad", "angry", "fear")
 PHYSIOLOGY = ("tiredness", "boredom", "itch_head", "itch_body")

@@ -17,9 +17,9 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import IO, Any
 
-from .errors import InputError
-from .par import Event, EventKind
-from .resources import labels
+from runtime.base.errors import InputError
+from runtime.behaviour.par import Event, EventKind
+from runtime.behaviour.resources import labels
 
 FORMAT = "amble-trace/1"
 

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
-from .catalog import Catalog
-from .config import Node
-from .resources import ARMS, Resource, labels, union
+from runtime.base import config
+from runtime.behaviour.catalog import Catalog
+from runtime.base.config import Node
+from runtime.behaviour.resources import ARMS, Resource, labels, union
 from .skeleton import Skeleton
 
 

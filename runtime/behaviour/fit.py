@@ -23,7 +23,7 @@ import yaml
 
 from .catalog import Catalog
 from .distribution import DEFAULT_DURATION_S, Distribution, Observations
-from .errors import InputError
+from runtime.base.errors import InputError
 
 # Actions seen fewer than twice get DEFAULT_DURATION_S, as load_observations does.
 _MIN_SD_S = 0.001       # times have ms resolution; an sd of 0 is no distribution (and not loadable)

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.backend import JointSpec, limits
+from .joints import JointSpec, limits
 
-from . import config
-from .config import Node
+from runtime.base import config
+from runtime.base.config import Node
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 

@@ -19,14 +19,14 @@ from typing import Protocol
 
 import numpy as np
 
-from drivers.backend import JointSpec
+from .joints import JointSpec
 
-from .agent import EMOTION_COLUMNS, AgentModel
-from .catalog import Catalog
+from runtime.behaviour.agent import EMOTION_COLUMNS, AgentModel
+from runtime.behaviour.catalog import Catalog
 from .ik import look_at, swivel_direction, two_bone
 from .motion import Motion, Motions
-from .par import PAR
-from .resources import Resource
+from runtime.behaviour.par import PAR
+from runtime.behaviour.resources import Resource
 from .skeleton import Skeleton, joint_angles
 from .style import Styles
 from .walk import Walk

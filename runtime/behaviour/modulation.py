@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
+from runtime.base import config
 from .agent import COLUMN, PARAMETERS
 from .catalog import Catalog
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from . import config
+from runtime.base import config
 from .agent import PARAMETERS
-from .config import Node
+from runtime.base.config import Node
 from .resources import ARMS, BY_LABEL, Resource, union
 
 

@@ -27,11 +27,11 @@ def config_root() -> Path:
     Inside a wheel the configs are installed as ``runtime/configs``; in a source
     checkout they are the repository's ``configs/`` next to ``runtime/``.
     """
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "configs", here.parent / "configs"):
+    package = Path(__file__).resolve().parent.parent  # runtime/
+    for candidate in (package / "configs", package.parent / "configs"):
         if (candidate / "actions.yaml").is_file():
             return candidate
-    raise ConfigError(str(here), "", "the shipped configs/ folder beside the package", "nothing")
+    raise ConfigError(str(package), "", "the shipped configs/ folder beside the package", "nothing")
 
 
 def shipped(kind: str) -> list[str]:

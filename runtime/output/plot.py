@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .skeleton import Skeleton
+from runtime.base.errors import InputError
+from runtime.body.skeleton import Skeleton
 
 _WINDOW_S = 6.0
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .skeleton import Skeleton
+from runtime.base.errors import InputError
+from runtime.body.skeleton import Skeleton
 
 _BVH_AXIS = "ZXY"  # amble axis 0 (x), 1 (y), 2 (z) -> BVH channel letter
 _CM = 100.0

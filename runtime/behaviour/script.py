@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import config
+from runtime.base import config
 from .catalog import Catalog
 from .resources import Resource
 

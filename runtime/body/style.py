@@ -13,8 +13,8 @@ from functools import cached_property
 
 import numpy as np
 
-from . import config
-from .agent import STYLES
+from runtime.base import config
+from runtime.behaviour.agent import STYLES
 from .skeleton import sine
 
 GAIT = ("cadence_hz", "step_length_m", "lift_m", "lift_at", "knee_bend", "pelvis_yaw_rad", "pelvis_roll_rad")
