@@ -14,15 +14,13 @@ full, one agent under 300 us and 10,000 agents at 30 ticks/s or more; linear in 
 from __future__ import annotations
 
 import os
-import sys
 import time
 import tracemalloc
-from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core, as the aims are stated
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from helpers import make_runtime  # noqa: E402
+
+from runtime import build  # noqa: E402
 
 CORE_SIZES = {1: 20000, 100: 5000, 10_000: 400, 100_000: 40}  # agents -> ticks timed
 FULL_SIZES = {1: 2000, 100: 300, 10_000: 10}
@@ -30,7 +28,7 @@ WARMUP_TICKS = 30  # let queues fill to their steady state first (rates are per 
 
 
 def time_ticks(n_agents: int, ticks: int, animated: bool) -> float:
-    rt = make_runtime("random", n_agents, seed=1, rate_hz=30.0, animated=animated)
+    rt = build("random", n_agents, seed=1, rate_hz=30.0, animate=animated, backend=None)
     for _ in range(WARMUP_TICKS * 10):
         rt.tick()
     start = time.perf_counter()
@@ -41,7 +39,7 @@ def time_ticks(n_agents: int, ticks: int, animated: bool) -> float:
 
 def peak_bytes(n_agents: int, ticks: int, animated: bool) -> int:
     tracemalloc.start()
-    rt = make_runtime("random", n_agents, seed=1, rate_hz=30.0, animated=animated)
+    rt = build("random", n_agents, seed=1, rate_hz=30.0, animate=animated, backend=None)
     for _ in range(min(ticks, 30)):
         rt.tick()
     peak = tracemalloc.get_traced_memory()[1]

@@ -14,17 +14,12 @@ or faster. The bare physics step is timed too: it bounds what any runtime can re
 from __future__ import annotations
 
 import os
-import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported (pybullet imports it too)
 import pybullet as pb  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from helpers import make_runtime  # noqa: E402
-
-from sim.backend import SimBackend  # noqa: E402
+from runtime import build  # noqa: E402
 from sim.render import Renderer  # noqa: E402
 
 SIM_SECONDS = {1: 10.0, 10: 3.0}   # puppets -> simulated seconds timed
@@ -34,11 +29,10 @@ FRAMES = 20
 
 
 def simulated_per_wall(n: int, physics_hz: float, seconds: float) -> tuple[float, str]:
-    rt = make_runtime("neutral", n, seed=1, rate_hz=30.0, animated=True)
-    backend = SimBackend(scene="sidewalk")
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk")
+    backend = rt.backend
     backend.physics_hz = physics_hz
-    backend.open(rt.animation.joints, n, rt.period_s)
-    rt.backend = backend
+    rt.open()
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
@@ -49,17 +43,15 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float) -> tuple[float
         wall = time.perf_counter() - start
         slip = backend.slip()
     finally:
-        backend.close()
+        rt.close()
     return ticks * rt.period_s / wall, f"{1000 * slip.mean_m_s:.1f} mm/s"
 
 
 def physics_step_s(n: int, steps: int = 400) -> float:
     """Wall time of one bare pybullet step for n puppets holding a walking pose (no runtime, no Python
     per step): the ceiling every simulated-seconds figure above sits under."""
-    rt = make_runtime("neutral", n, seed=1, rate_hz=30.0, animated=True)
-    backend = SimBackend(scene="sidewalk")
-    backend.open(rt.animation.joints, n, rt.period_s)
-    rt.backend = backend
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk").open()
+    backend = rt.backend
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
@@ -68,14 +60,12 @@ def physics_step_s(n: int, steps: int = 400) -> float:
             pb.stepSimulation(physicsClientId=backend.client)
         return (time.perf_counter() - start) / steps
     finally:
-        backend.close()
+        rt.close()
 
 
 def frames_per_second(size_px: tuple[int, int]) -> float:
-    rt = make_runtime("neutral", 6, seed=1, rate_hz=30.0, animated=True)
-    backend = SimBackend(scene="sidewalk")
-    backend.open(rt.animation.joints, 6, rt.period_s)
-    rt.backend = backend
+    rt = build("neutral", 6, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk").open()
+    backend = rt.backend
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
@@ -86,7 +76,7 @@ def frames_per_second(size_px: tuple[int, int]) -> float:
             renderer.frame(1 / 15)
         return FRAMES / (time.perf_counter() - start)
     finally:
-        backend.close()
+        rt.close()
 
 
 def main() -> None:

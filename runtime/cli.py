@@ -13,12 +13,12 @@ from pathlib import Path
 # 8 ms instead of 0.07 ms for 10,000 agents on two cores). Must precede numpy's import.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
 
 import runtime  # noqa: E402
 from drivers.dynamixel import bus_cli  # noqa: E402
 
-from .base import config  # noqa: E402
+from drivers.backend import Reports  # noqa: E402
+from runtime.base import config  # noqa: E402
 from runtime.base.errors import AmbleError, InputError  # noqa: E402
 from runtime.output.progress import ProgressLine  # noqa: E402
 
@@ -64,9 +64,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--bvh", metavar="PATH.bvh", help="also write one agent's motion as BVH")
     run.add_argument("--plot", metavar="PATH.png", help="also draw one agent's stick-figure key frames")
     run.add_argument("--view-agent", type=int, default=0, metavar="K", help="the agent for --bvh and --plot")
+    run.add_argument("--configs", metavar="DIR", help="a folder of your own configs over the shipped ones: its "
+                     "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
 
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
     check.add_argument("configs", nargs="*", metavar="CONFIG")
+    check.add_argument("--configs", dest="overlay", metavar="DIR", help="check with this folder over the shipped "
+                       "configs, as `run --configs DIR` reads them (default files: all of DIR's)")
 
     fit = sub.add_parser("fit", help="fit an observed distribution from annotated video")
     fit.add_argument("annotations", metavar="ANNOTATIONS", help="CSV/TSV (subject, action, start_s, end_s) "
@@ -108,49 +112,47 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from drivers import registry
-
-    from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
-    from runtime.behaviour.catalog import load_catalog
-    from runtime.behaviour.distribution import load_distribution
+    from runtime.builder import build
     from runtime.output.samples import JointRecorder
-    from .loop import Runtime
-    from runtime.behaviour.modulation import load_modulation
-    from runtime.behaviour.script import load_script
     from runtime.output.trace import TraceWriter
 
-    if args.agents < 1:
-        raise InputError(f"--agents must be at least 1, got {args.agents}")
     for name, value in (("--seconds", args.seconds), ("--rate", args.rate)):
         if not 0 < value < float("inf"):
             raise InputError(f"{name} must be a positive number, got {value:g}")
-    catalog = load_catalog()
-    distribution = load_distribution(args.observations, catalog)
-    modulation = load_modulation(catalog)
-    presets = [load_preset(name.strip()) for name in args.agent.split(",")]
-    rng = np.random.default_rng(args.seed)
-    agents = AgentModel.from_presets([presets[i % len(presets)] for i in range(args.agents)], rng,
-                                     load_physiology())
-    script = load_script(args.script, catalog, args.agents) if args.script else ()
-    placement, sim_options, size_px = _world(args)
-    rt = Runtime(catalog, distribution, modulation, agents, rng, args.rate,
-                 individual=not args.identical, script=script, **placement)
+    args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
+    if (args.scene or args.render or args.gui) and args.backend != "sim":
+        raise InputError("--scene, --render and --gui apply to --backend sim only")
     options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud)) if v is not None}
     if options and args.backend != "dynamixel":
         raise InputError("--rig, --port and --baud apply to --backend dynamixel only")
-    backend = registry.make(args.backend, **options, **sim_options)
-    realtime = args.realtime or args.gui or getattr(backend, "wall_clock", False)  # hardware follows the wall clock
+    if args.backend == "sim":
+        options["gui"] = args.gui
+    if args.agents < 1:
+        raise InputError(f"--agents must be at least 1, got {args.agents}")
+    rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
+               observations=args.observations, script=args.script, individual=not args.identical,
+               configs=args.configs, **options)
+    backend, agents = rt.backend, rt.agents
+    size_px = (0, 0)
+    if args.render:
+        from sim.render import check_path, parse_size
+        size_px = parse_size(args.render_size) if args.render_size else backend.scene.camera.size_px
+        check_path(args.render, size_px)
+    realtime = args.realtime or args.gui or backend.wall_clock  # hardware follows the wall clock
     if not 0 <= args.view_agent < args.agents:
         raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
-    rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), catalog.names)
+    rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
     # SIGTERM ends the run like Ctrl-C: through the finally below (or open's own clean-up), so the body is left safe.
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    backend.open(rt.animation.joints, agents.n, rt.period_s)
-    rt.backend = backend
+    try:
+        rt.open()
+    except BaseException:
+        rt.trace.close()
+        raise
     if args.joints or args.bvh or args.plot:
-        rt.recorder = JointRecorder(args.joints, tuple(j.name for j in rt.animation.joints),
-                                    tuple(j.name for j in backend.joints))
-    progress = _Progress(args.seconds, getattr(backend, "status", None))
+        rt.recorder = JointRecorder(args.joints, rt.joint_names, tuple(j.name for j in backend.joints))
+    status = backend.status if isinstance(backend, Reports) else None
+    progress = _Progress(args.seconds, status)
     on_tick: list[Callable[[object], None]] = []
     if args.render:  # the video's progress bar replaces the plain one
         from sim.render import Recording
@@ -162,40 +164,18 @@ def _run(args: argparse.Namespace) -> int:
     try:
         stats = rt.run(args.seconds, realtime=realtime, on_tick=lambda r: [f(r) for f in on_tick])
     finally:
-        backend.close()
-        rt.trace.close()
+        rt.close()
         progress.done()
     print(f"ran {agents.n} agent(s) for {rt.t_s:.1f} s at {args.rate:g} Hz: {stats.ticks} ticks"
           + (f", {stats.overruns} overruns" if realtime else ""))
-    if hasattr(backend, "status"):
-        print(f"{args.backend}: {backend.status()}")
+    if status is not None:
+        print(f"{args.backend}: {status()}")
     print(f"trace: {args.trace}")
     if args.render:
         print(f"video: {args.render} ({progress.frames} frames at {progress.fps:g} fps, {size_px[0]}x{size_px[1]})")
     if rt.recorder is not None:
         _write_motion(args, rt)
     return 0
-
-
-def _world(args: argparse.Namespace) -> tuple[dict, dict, tuple[int, int]]:
-    """For the sim: where the scene places the agents and what look-around can target (Runtime
-    keywords), the backend's options, and the video size. Sets the default backend."""
-    args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
-    if (args.scene or args.render or args.gui) and args.backend != "sim":
-        raise InputError("--scene, --render and --gui apply to --backend sim only")
-    if args.backend != "sim":
-        return {}, {}, (0, 0)
-    from sim.scene import load_scene
-
-    scene = load_scene(args.scene or "plain")
-    start_m, heading_rad = scene.placement(args.agents)
-    size_px = (0, 0)
-    if args.render:
-        from sim.render import check_path, parse_size
-        size_px = parse_size(args.render_size) if args.render_size else scene.camera.size_px
-        check_path(args.render, size_px)
-    return ({"objects": scene.objects_m, "start_m": start_m, "heading_rad": heading_rad},
-            {"scene": scene, "gui": args.gui}, size_px)
 
 
 def _write_motion(args: argparse.Namespace, rt: object) -> None:
@@ -243,6 +223,11 @@ class _Progress:
 
 
 def _check(args: argparse.Namespace) -> int:
+    with config.overlay(args.overlay):
+        return _check_files(args, [Path(p) for p in args.configs] or [Path(args.overlay or config.config_root())])
+
+
+def _check_files(args: argparse.Namespace, given_paths: list[Path]) -> int:
     from runtime.behaviour.agent import load_physiology, load_preset
     from runtime.behaviour.catalog import load_catalog
     from runtime.behaviour.distribution import load_distribution
@@ -251,9 +236,8 @@ def _check(args: argparse.Namespace) -> int:
     from runtime.behaviour.script import load_script
 
     catalog = load_catalog()
-    root = config.config_root()
     paths = []
-    for given in [Path(p) for p in args.configs] or [root]:
+    for given in given_paths:
         paths += sorted(given.rglob("*.yaml")) if given.is_dir() else [given]
     for path in paths:
         kind = _kind(path)
@@ -275,7 +259,7 @@ def _check(args: argparse.Namespace) -> int:
             raise InputError(f"{path}: not a config amble knows (expected a file in configs/agents, "
                              "configs/observations or configs/scripts, or actions/modulation/physiology.yaml)")
         elif kind == "rigs":
-            from drivers.rig import load_rig
+            from drivers.dynamixel.rig import load_rig
             load_rig(path)
         elif kind == "scenes":
             from sim.scene import load_scene

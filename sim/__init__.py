@@ -1,4 +1,4 @@
-"""The simulated puppet (DESIGN.md, "The simulated puppet"): the embedded default body.
+"""The simulated puppet (docs/architecture.md, "The simulated puppet"): the embedded default body.
 
 ``urdf`` generates the puppet's URDF from the skeleton (``configs/bodies/``), one revolute
 joint per DOF; ``backend`` drives n puppets in one pybullet world through the Backend

@@ -2,7 +2,7 @@
 
 Everything goes through the real CLI in a subprocess (``python -m runtime.cli``),
 in a temporary working folder, and judges the files it writes against the
-contracts in DESIGN.md (trace format, joint samples).
+contracts in docs/architecture.md (trace format, joint samples).
 """
 
 from __future__ import annotations

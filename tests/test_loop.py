@@ -12,9 +12,8 @@ from pathlib import Path
 import numpy as np
 
 import runtime.loop
-from helpers import make_runtime
+from runtime import build
 from runtime.behaviour.agent import COLUMN
-from runtime.behaviour.stochastic import StochasticBehavior
 from runtime.behaviour.par import EventKind
 
 
@@ -34,7 +33,7 @@ class FakeWallClock:
 def run_with_clock(monkeypatch, tick_cost_s: float, seconds: float = 3.0) -> tuple:
     clock = FakeWallClock()
     monkeypatch.setattr(runtime.loop, "time", clock)
-    rt = make_runtime("neutral", 2, seed=0, rate_hz=10.0)
+    rt = build("neutral", 2, seed=0, rate_hz=10.0, animate=False, backend=None)
     dts = []
     original = rt.tick
 
@@ -64,17 +63,18 @@ def test_realtime_overruns_are_counted_and_skipped(monkeypatch) -> None:
 
 
 def test_look_around_targets_come_from_the_environment() -> None:
-    rt = make_runtime("worried", 10, seed=1)
-    rt.behavior = StochasticBehavior(rt.catalog, rt.distribution, environment=("kiosk", "bench", "sign"))
-    targets = [e.par.objects for _ in range(300) for e in rt.tick() if e.kind is EventKind.QUEUED]
+    rt = build("worried", 10, seed=1, animate=False, backend=None, scene="sidewalk")  # a kiosk, a bench, ...
+    names = set(rt.behaviour.sampler.environment)
+    assert {"kiosk", "bench", "sign"} <= names
+    targets = [e.par.objects for _ in range(1200) for e in rt.tick() if e.kind is EventKind.QUEUED]
     look = [o for o in targets if o]
-    assert look and all(len(o) == 1 and o[0] in ("kiosk", "bench", "sign") for o in look)
-    assert {o[0] for o in look} == {"kiosk", "bench", "sign"}
+    assert look and all(len(o) == 1 and o[0] in names for o in look)
+    assert {o[0] for o in look} == names
 
 
 def test_look_around_eases_boredom_when_it_starts() -> None:
-    rt = make_runtime("bored", 50, seed=4)
-    look = rt.catalog.index("look_around")
+    rt = build("bored", 50, seed=4, animate=False, backend=None)
+    look = rt.behaviour.catalog.index("look_around")
     checked = 0
     for _ in range(600):
         before = rt.agents.params[:, COLUMN["boredom"]].copy()
@@ -130,17 +130,16 @@ def test_a_faulted_servo_stops_its_resource_and_is_traced(tmp_path: Path) -> Non
     from drivers.dynamixel import tables
     from drivers.dynamixel.backend import DynamixelBackend
     from drivers.dynamixel.emulator import EmulatedBus, ServoSpec
-    from drivers.rig import load_rig
+    from drivers.dynamixel.rig import load_rig
     from runtime.behaviour.resources import Resource
     from runtime.output.trace import TraceWriter, read_trace
 
     rig = load_rig("upper_body_xl430")
     with EmulatedBus([ServoSpec(j.servo_id, j.model.name) for j in rig.joints], baud=1_000_000) as bus:
-        rt = make_runtime("worried", 1, seed=3, animated=True)  # looks around a lot: wants the head
         backend = DynamixelBackend(rig, port=bus.port)
-        rt.trace = TraceWriter(tmp_path / "t.jsonl", rt.header(3, "dynamixel"), rt.catalog.names)
-        backend.open(rt.animation.joints, 1, rt.period_s)
-        rt.backend = backend
+        rt = build("worried", 1, seed=3, backend=backend)  # looks around a lot: wants the head
+        rt.trace = TraceWriter(tmp_path / "t.jsonl", rt.header(3, "dynamixel"), rt.behaviour.catalog.names)
+        rt.open()
         try:
             for _ in range(30):
                 rt.tick()

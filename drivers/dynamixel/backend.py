@@ -1,7 +1,7 @@
 """The ``dynamixel`` backend: a servo rig on a Protocol 2.0 bus, every byte through the real dynamixel_sdk.
 
 It sits at the bottom of the tick. ``write`` maps the runtime's canonical targets onto
-the rig's joints (``drivers.rig``), clamps and rate-limits them and sync-writes Goal
+the rig's joints (``drivers.dynamixel.rig``), clamps and rate-limits them and sync-writes Goal
 Position; ``read`` fast-sync-reads Present Position (sync read on firmware without fast
 sync read), retries failed reads within the tick, quarantines a servo that
 keeps failing and re-probes it, and polls Hardware Error Status at a low rate because
@@ -32,13 +32,13 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
+from drivers.backend import FaultEvent, JointState
 from runtime.base.errors import AmbleError, BusError
 from runtime.behaviour.resources import Resource, labels
-
-from drivers.backend import FaultEvent, JointState
 from runtime.body.joints import JointSpec, safe_targets
-from drivers.rig import Rig, RigJoint, RigMap, load_rig, rad_to_ticks, ticks_to_rad
+
 from . import tables
+from .rig import Rig, RigJoint, RigMap, load_rig, rad_to_ticks, ticks_to_rad
 
 if TYPE_CHECKING:
     from .emulator import EmulatedBus

@@ -154,9 +154,9 @@ def parse_ids(text: str) -> list[int]:
 def rig_servos(name_or_path: str) -> tuple[list[tuple[int, str]], int]:
     """The (ID, model) of every joint of a rig config, and the baud its servos are set to.
 
-    Loads and validates the whole rig (``drivers.rig.load_rig``); raises ConfigError naming file and key.
+    Loads and validates the whole rig (``drivers.dynamixel.rig.load_rig``); raises ConfigError naming file and key.
     """
-    from drivers.rig import load_rig
+    from drivers.dynamixel.rig import load_rig
 
     rig = load_rig(name_or_path)
     return [(j.servo_id, j.model.name) for j in rig.joints], rig.bus.baud_bps

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any
 
@@ -34,27 +36,71 @@ def config_root() -> Path:
     raise ConfigError(str(package), "", "the shipped configs/ folder beside the package", "nothing")
 
 
+_OVERLAY: ContextVar[Path | None] = ContextVar("amble_config_overlay", default=None)
+
+# The kinds of config, each a folder of YAML files, and the single files beside them.
+KINDS = ("agents", "observations", "scripts", "styles", "bodies", "rigs", "scenes")
+FILES = ("actions.yaml", "modulation.yaml", "physiology.yaml")
+
+
+@contextmanager
+def overlay(folder: str | Path | None) -> Iterator[None]:
+    """Within the block, configs are looked up in ``folder`` first, then in the shipped ones.
+
+    A file in the overlay replaces the shipped file at the same place (``actions.yaml``,
+    ``styles/happy.yaml``); a new file adds a name (``agents/mine.yaml``). The overlay's files
+    are read by the same loaders, so they are validated like the shipped ones. ``None``: no overlay.
+    Raises ConfigError when the folder does not exist or holds nothing amble reads.
+    """
+    if folder is None:
+        yield
+        return
+    path = Path(folder)
+    if not path.is_dir():
+        raise ConfigError(str(path), "", "a folder of configs (--configs DIR)", "no such folder")
+    if not any((path / f).is_file() for f in FILES) and not any((path / k).is_dir() for k in KINDS):
+        raise ConfigError(str(path), "", f"a folder holding some of {', '.join(FILES)} or the folders "
+                          f"{', '.join(KINDS)}", "none of them")
+    token = _OVERLAY.set(path)
+    try:
+        yield
+    finally:
+        _OVERLAY.reset(token)
+
+
+def _roots() -> list[Path]:
+    """Where configs are looked up, first match wins: the overlay (if any), then the shipped folder."""
+    extra = _OVERLAY.get()
+    return ([extra] if extra is not None else []) + [config_root()]
+
+
+def find(name: str) -> Path:
+    """One of the single config files (``actions.yaml``, ...): the overlay's when it has one."""
+    return next((root / name for root in _roots() if (root / name).is_file()), config_root() / name)
+
+
 def shipped(kind: str) -> list[str]:
-    """Names of the shipped configs of one kind (``agents``, ``observations``, ...)."""
-    return sorted(p.stem for p in (config_root() / kind).glob("*.yaml"))
+    """Names of the configs of one kind (``agents``, ``observations``, ...), the overlay's included."""
+    return sorted({p.stem for root in _roots() for p in (root / kind).glob("*.yaml")})
 
 
 def resolve(kind: str, name_or_path: str | Path) -> Path:
-    """A config file given by shipped name (``sad``) or by path (``my/agent.yaml``).
+    """A config file given by name (``sad``: the overlay's or the shipped one) or by path (``my/agent.yaml``).
 
-    Raises ConfigError naming the valid shipped names when neither exists.
+    Raises ConfigError naming the valid names when neither exists.
     """
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.parent != Path("."):
         if not path.is_file():
             raise ConfigError(str(path), "", "an existing YAML file", "no such file")
         return path
-    candidate = config_root() / kind / f"{name_or_path}.yaml"
-    if not candidate.is_file():
-        names = ", ".join(shipped(kind)) or "none"
-        raise ConfigError(f"configs/{kind}", str(name_or_path), f"one of: {names} (or a path to a .yaml file)",
-                          str(name_or_path))
-    return candidate
+    for root in _roots():
+        candidate = root / kind / f"{name_or_path}.yaml"
+        if candidate.is_file():
+            return candidate
+    names = ", ".join(shipped(kind)) or "none"
+    raise ConfigError(f"configs/{kind}", str(name_or_path), f"one of: {names} (or a path to a .yaml file)",
+                      str(name_or_path))
 
 
 def load(path: str | Path) -> Node:

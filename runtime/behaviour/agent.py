@@ -116,7 +116,7 @@ class Physiology:
 
 
 def load_physiology(path: str | Path | None = None) -> Physiology:
-    root = config.load(path or config.config_root() / "physiology.yaml")
+    root = config.load(path or config.find("physiology.yaml"))
     root.mapping(allowed=("growth_tau_s",))
     taus = {k: v.number(0.0, lo_open=True) for k, v in root["growth_tau_s"].mapping(allowed=PHYSIOLOGY).items()}
     return Physiology(growth_tau_s=taus)

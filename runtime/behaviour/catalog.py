@@ -66,7 +66,7 @@ _ACTION_KEYS = ("alternatives", "priority", "patience_s", "urgency_per_s", "hand
 def load_catalog(path: str | Path | None = None) -> Catalog:
     """Read and validate the action catalog; ConfigError on any bad value. ``satisfies`` may
     name the agent model's parameters."""
-    root = config.load(path or config.config_root() / "actions.yaml")
+    root = config.load(path or config.find("actions.yaml"))
     top = root.mapping(allowed=("defaults", "planned", "actions", "animation"))  # animation: runtime/motion.py
     defaults = top["defaults"].mapping(allowed=_ACTION_KEYS) if "defaults" in top else {}
     planned = root.get("planned", {})

@@ -29,7 +29,7 @@ class Modulation:
 
 def load_modulation(catalog: Catalog, path: str | Path | None = None) -> Modulation:
     """Read the weights; unknown actions or parameters are ConfigErrors naming the valid ones."""
-    root = config.load(path or config.config_root() / "modulation.yaml")
+    root = config.load(path or config.find("modulation.yaml"))
     root.mapping(allowed=("weights",))
     weights = np.zeros((len(catalog), len(PARAMETERS)))
     for action, row in root["weights"].mapping(allowed=catalog.names).items():

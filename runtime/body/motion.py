@@ -57,7 +57,7 @@ class Motions:
 
 def load_motions(catalog: Catalog, skeleton: Skeleton, path: str | Path | None = None) -> Motions:
     """Read every action's motion; ConfigError for unknown sites or a motion its resources cannot perform."""
-    root = config.load(path or config.config_root() / "actions.yaml")
+    root = config.load(path or config.find("actions.yaml"))
     transition_s = root.get("animation", {}).get("transition_s", 0.45).number(0.0, 5.0, lo_open=True)
     motions = []
     for spec in catalog.actions:

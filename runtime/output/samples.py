@@ -1,4 +1,4 @@
-"""Joint samples of a run (``--joints PATH.npz``, DESIGN.md): targets and, where measured, positions.
+"""Joint samples of a run (``--joints PATH.npz``, docs/architecture.md): targets and, where measured, positions.
 
 Arrays: ``times`` (T,) s, ``joint_names`` (J,), ``targets_rad`` (T, n_agents, J),
 ``measured_rad`` (T, n_agents, M) with ``measured_names`` (M,) when the backend measures

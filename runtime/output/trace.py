@@ -1,4 +1,4 @@
-"""The run trace: JSON Lines, one header line, then one line per event (DESIGN.md).
+"""The run trace: JSON Lines, one header line, then one line per event (docs/architecture.md).
 
 Line 1 is the header (amble version, seed, tick rate, backend, the effective
 distribution and the agent presets); then events

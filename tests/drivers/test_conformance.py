@@ -12,7 +12,7 @@ from drivers.dynamixel.backend import DynamixelBackend
 from drivers.dynamixel.emulator import EmulatedBus, ServoSpec
 from drivers.record import RecordBackend
 from drivers.registry import make
-from drivers.rig import load_rig
+from drivers.dynamixel.rig import load_rig
 from runtime.body.skeleton import load_body
 
 JOINTS = (JointSpec("a", -1.0, 1.0, 2.0), JointSpec("b", 0.0, 2.0, 5.0), JointSpec("c", -0.5, 0.2, 1.0))

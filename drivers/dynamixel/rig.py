@@ -20,9 +20,8 @@ from runtime.base import config
 from runtime.base.config import Node
 from runtime.base.errors import AmbleError
 from runtime.behaviour.resources import BY_LABEL, Resource, union
-
 from runtime.body.joints import JointSpec
-from .dynamixel import tables
+from . import tables
 
 
 @dataclass(frozen=True)

@@ -7,13 +7,17 @@ fixed seed happens to fall in the rejection region (probability = the level).
 
 from __future__ import annotations
 
-import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from scipy import stats
 
-from helpers import count_events, make_runtime
+from helpers import count_events
+
+from runtime import build
+from runtime.base import config
 from runtime.behaviour.catalog import load_catalog
 
 ALPHA = 1e-3  # significance of every test in this file
@@ -29,38 +33,41 @@ def chi_square_p(observed: np.ndarray, expected: np.ndarray) -> float:
 @pytest.mark.parametrize("preset", ["neutral", "bored", "worried", "speaker", "tired"])
 def test_sampled_counts_match_modulated_rates(preset: str) -> None:
     # 100 agents x 20 simulated minutes = 33 agent-hours per preset.
-    rt = make_runtime(preset, n_agents=100, seed=11, rate_hz=30.0)
+    rt = build(preset, 100, seed=11, rate_hz=30.0, animate=False, backend=None)
     counts = count_events(rt, 1200.0)
     assert counts["sampled"].sum() > 5000
-    assert chi_square_p(counts["sampled"], rt.behavior.expected) > ALPHA
+    assert chi_square_p(counts["sampled"], rt.behaviour.sampler.expected) > ALPHA
 
 
-def test_started_counts_match_rates_when_patience_allows() -> None:
+def test_started_counts_match_rates_when_patience_allows(tmp_path: Path) -> None:
     # With unbounded patience nothing is given up, so what starts is what was sampled,
-    # less what is still waiting at the end.
-    base = load_catalog()
-    patient = dataclasses.replace(base, actions=tuple(dataclasses.replace(a, patience_s=1e9) for a in base.actions))
-    rt = make_runtime("neutral", n_agents=100, seed=5, catalog=patient)
+    # less what is still waiting at the end. The patient catalog is a config overlay.
+    actions = yaml.safe_load((config.config_root() / "actions.yaml").read_text())
+    for spec in actions["actions"].values():
+        spec["patience_s"] = 1e9
+    (tmp_path / "actions.yaml").write_text(yaml.safe_dump(actions))
+    rt = build("neutral", 100, seed=5, animate=False, backend=None, configs=tmp_path)
+    assert all(a.patience_s == 1e9 for a in rt.behaviour.catalog.actions)
     counts = count_events(rt, 1200.0)
-    waiting = np.bincount([p.action for q in rt.execution.pending for p in q], minlength=len(patient))
+    waiting = np.bincount([p.action for q in rt.execution.pending for p in q], minlength=len(rt.behaviour.catalog))
     assert counts["gave_up"].sum() == 0
     np.testing.assert_array_equal(counts["started"] + waiting, counts["sampled"])
-    assert chi_square_p(counts["started"], rt.behavior.expected) > ALPHA
+    assert chi_square_p(counts["started"], rt.behaviour.sampler.expected) > ALPHA
 
 
 def test_rates_do_not_depend_on_tick_rate() -> None:
     # The same 200 agents (same seed, so the same personal rates) at 30 Hz and 240 Hz.
     # Given the total n = a + b of two Poisson counts with equal means, a ~ Binomial(n, 1/2).
-    slow, fast = (make_runtime("neutral", 200, seed=3, rate_hz=hz) for hz in (30.0, 240.0))
-    np.testing.assert_allclose(slow.base_rates_hz, fast.base_rates_hz)
+    slow, fast = (build("neutral", 200, seed=3, rate_hz=hz, animate=False, backend=None) for hz in (30.0, 240.0))
+    np.testing.assert_allclose(slow.behaviour.base_rates_hz, fast.behaviour.base_rates_hz)
     a = count_events(slow, 600.0)["sampled"]
     b = count_events(fast, 600.0)["sampled"]
-    for name, x, y in zip(slow.catalog.names, a, b):
+    for name, x, y in zip(slow.behaviour.catalog.names, a, b):
         p = stats.binomtest(int(x), int(x + y), 0.5).pvalue
         assert p > ALPHA / len(a), f"{name}: {x} events at 30 Hz vs {y} at 240 Hz (p = {p:.2g})"
     # Each also matches its own expectation.
-    assert chi_square_p(a, slow.behavior.expected) > ALPHA
-    assert chi_square_p(b, fast.behavior.expected) > ALPHA
+    assert chi_square_p(a, slow.behaviour.sampler.expected) > ALPHA
+    assert chi_square_p(b, fast.behaviour.sampler.expected) > ALPHA
 
 
 def _more(preset: str, than: str, actions: list[str]) -> tuple[int, int, float]:
@@ -70,7 +77,7 @@ def _more(preset: str, than: str, actions: list[str]) -> tuple[int, int, float]:
     The window is short (60 s, many agents) because physiology evolves: every agent grows
     bored and itchy and is relieved by its actions, so presets converge over minutes.
     """
-    a, b = (count_events(make_runtime(p, 600, seed=21), 60.0)["sampled"] for p in (preset, than))
+    a, b = (count_events(build(p, 600, seed=21, animate=False, backend=None), 60.0)["sampled"] for p in (preset, than))
     idx = [load_catalog().index(n) for n in actions]
     x, y = int(a[idx].sum()), int(b[idx].sum())
     return x, y, float(stats.binomtest(x, x + y, 0.5, alternative="greater").pvalue)
@@ -92,11 +99,11 @@ def test_modulation_direction(preset: str, than: str, actions: list[str]) -> Non
 
 def test_individual_rates_follow_the_fitted_dispersion() -> None:
     # Personal multipliers are Gamma(k, 1/k): mean 1, variance 1/k (KS test against that Gamma).
-    rt = make_runtime("neutral", 4000, seed=9)
-    dist = rt.distribution
+    rt = build("neutral", 4000, seed=9, animate=False, backend=None)
+    dist = rt.behaviour.distribution
     for a in np.flatnonzero(np.isfinite(dist.shape_k)):
-        m = rt.base_rates_hz[:, a] / dist.rate_hz[a]
+        m = rt.behaviour.base_rates_hz[:, a] / dist.rate_hz[a]
         k = dist.shape_k[a]
         assert stats.kstest(m, stats.gamma(k, scale=1 / k).cdf).pvalue > ALPHA
-    clones = make_runtime("neutral", 10, seed=9, individual=False)
-    np.testing.assert_array_equal(clones.base_rates_hz, np.tile(dist.rate_hz, (10, 1)))
+    clones = build("neutral", 10, seed=9, individual=False, animate=False, backend=None)
+    np.testing.assert_array_equal(clones.behaviour.base_rates_hz, np.tile(dist.rate_hz, (10, 1)))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import make_runtime
+from runtime import build
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -215,7 +215,7 @@ def test_sad_walk_is_closed_and_slow_happy_and_angry_differ() -> None:
 
 def test_an_emotion_set_while_walking_restyles_the_walk_from_the_next_tick() -> None:
     # The animation reblends styles only when emotions change: a change must never be missed.
-    rt = make_runtime("neutral", 2, seed=1, animated=True)
+    rt = build("neutral", 2, seed=1, backend=None)
     walk = rt.animation.walk
     cadence = STYLE_FILES.gait[:, GAIT.index("cadence_hz")]
 

@@ -1,4 +1,4 @@
-"""Rig configs (drivers/rig.py): validation with one clear message, canonical -> rig mapping, ticks <-> rad."""
+"""Rig configs (drivers/dynamixel/rig.py): validation with one clear message, canonical -> rig mapping, ticks <-> rad."""
 
 from __future__ import annotations
 
@@ -16,12 +16,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers.dynamixel.backend import latency_timer_warning
-from drivers.rig import RigMap, load_rig, rad_to_ticks, ticks_to_rad
+from drivers.dynamixel.rig import RigMap, load_rig, rad_to_ticks, ticks_to_rad
 from runtime.base.errors import ConfigError
 from runtime.behaviour.resources import Resource
 from runtime.body.skeleton import load_body
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "configs" / "rigs" / "upper_body_xl430.yaml"
 TICKS_PER_RAD = 4096 / (2 * math.pi)
 

@@ -25,12 +25,12 @@ from runtime.body.joints import JointSpec
 from drivers.dynamixel import tables
 from drivers.dynamixel.backend import DynamixelBackend
 from drivers.dynamixel.emulator import EmulatedBus, Fault, PacketReader, ServoSpec, WireRecord
-from drivers.rig import Rig, load_rig
+from drivers.dynamixel.rig import Rig, load_rig
 from runtime.base.errors import AmbleError, BusError
 from runtime.behaviour.resources import Resource
 from runtime.body.skeleton import load_body
 
-from helpers import make_runtime
+from runtime import build
 
 RIG = load_rig("upper_body_xl430")
 DT_S = 0.01
@@ -453,16 +453,11 @@ class NaNAnimation:
 
 
 def test_an_exception_in_the_runtime_leaves_the_rig_safe(bus: EmulatedBus) -> None:
-    rt = make_runtime("neutral", 1, seed=0)
+    rt = build("neutral", 1, seed=0, animate=False, backend=DynamixelBackend(RIG, port=bus.port, log=lambda line: None))
     rt.animation = NaNAnimation(load_body().dofs, after_ticks=20)  # the canonical skeleton's joints
-    backend = DynamixelBackend(RIG, port=bus.port, log=lambda line: None)
-    backend.open(rt.animation.joints, 1, rt.period_s)
-    rt.backend = backend
     with pytest.raises(ValueError, match="non-finite"):
-        try:  # what `amble run` does around the loop
+        with rt:  # opens the rig, and closes it whatever happens, as `amble run` does
             rt.run(10.0, realtime=True)
-        finally:
-            backend.close()
     assert_safe(bus)
 
 

@@ -20,9 +20,8 @@ import yourdfpy
 
 from drivers.conformance import check_backend
 from drivers.registry import make
-from helpers import make_runtime
+from runtime import build
 from runtime.base.errors import AmbleError
-from runtime.loop import Runtime
 from runtime.body.skeleton import load_body
 from sim.backend import SimBackend
 from sim.render import Renderer
@@ -160,10 +159,8 @@ def test_the_sim_backend_conforms() -> None:
 
 
 def test_puppets_walk_in_one_world_with_little_stance_foot_slip() -> None:
-    rt = make_runtime("neutral", 2, 4, animated=True)
     backend = SimBackend(scene="plain")
-    backend.open(rt.animation.joints, 2, rt.period_s)
-    rt.backend = backend
+    rt = build("neutral", 2, seed=4, backend=backend).open()
     try:
         for _ in range(90):
             rt.tick()
@@ -180,10 +177,8 @@ def test_sad_and_happy_pedestrians_move_differently_in_the_sim() -> None:
     """What a watcher sees, measured on the simulated bodies: the sad one walks slower, head and chest lowered."""
     measured = {}
     for preset in ("sad", "happy"):
-        rt = make_runtime(preset, 1, 2, animated=True)
         backend = SimBackend()
-        backend.open(rt.animation.joints, 1, rt.period_s)
-        rt.backend = backend
+        rt = build(preset, 1, seed=2, backend=backend).open()
         try:
             for _ in range(60):
                 rt.tick()
@@ -201,11 +196,9 @@ def test_a_scene_places_the_agents_and_names_the_look_around_targets() -> None:
     start_m, heading = scene.placement(8)
     assert {"kiosk", "bench", "sign"} <= set(scene.objects_m)
     assert np.any(np.cos(heading) > 0) and np.any(np.cos(heading) < 0)  # both directions
-    rt = make_runtime("neutral", 8, 1, animated=True)
-    rt = Runtime(rt.catalog, rt.distribution, rt.modulation, rt.agents, rt.rng, 30.0, objects=scene.objects_m,
-                 start_m=start_m, heading_rad=heading)
-    assert rt.behavior.environment == tuple(scene.objects_m)
-    assert rt.animation.objects is scene.objects_m
+    rt = build("neutral", 8, seed=1, scene="sidewalk", backend=None)
+    assert rt.behaviour.sampler.environment == tuple(scene.objects_m)
+    assert rt.animation.objects.keys() == scene.objects_m.keys()
     np.testing.assert_allclose(rt.animation.root()[0][:, :2], start_m[:, :2])
 
 

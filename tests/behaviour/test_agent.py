@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from helpers import make_runtime
+from runtime import build
 from runtime.behaviour.agent import COLUMN, EMOTIONS, STYLES, AgentModel, load_physiology, load_preset
 from runtime.base.errors import AmbleError
 from runtime.behaviour.par import EventKind
@@ -44,12 +44,12 @@ def test_tiredness_boredom_itch_grow_while_awake() -> None:
 
 
 def test_scratching_the_head_resets_head_itch_in_a_run() -> None:
-    rt = make_runtime("bored", 20, seed=2)
+    rt = build("bored", 20, seed=2, animate=False, backend=None)
     rt.agents.params[:, COLUMN["itch_head"]] = 0.9
     seen = 0
     for _ in range(30 * 120):
         for e in rt.tick():
-            if e.kind is EventKind.FINISHED and rt.catalog.names[e.par.action] == "scratch_head":
+            if e.kind is EventKind.FINISHED and rt.behaviour.catalog.names[e.par.action] == "scratch_head":
                 assert rt.agents.params[e.par.agent, COLUMN["itch_head"]] == 0.0
                 seen += 1
     assert seen > 0
@@ -99,7 +99,7 @@ def test_style_weights_are_a_barycenter() -> None:
 
 
 def test_planned_api_outranks_subconscious() -> None:
-    rt = make_runtime("neutral", 1, seed=0)
+    rt = build("neutral", 1, seed=0, animate=False, backend=None)
     rt.tick()
     e = rt.plan(0, "gesture_point", duration_s=2.0, hand=Resource.LEFT_ARM)
     assert e.par.alternatives[0] & Resource.LEFT_ARM

@@ -35,7 +35,7 @@ VELOCITY_TICKS_S_PER_UNIT = tables.VELOCITY_RPM_PER_UNIT * tables.TICKS_PER_REV 
 
 
 class Link:
-    """The SDK side: a PortHandler on the bus's pty, set up as DESIGN.md asks (1 ms serial timeout)."""
+    """The SDK side: a PortHandler on the bus's pty, set up as docs/architecture.md asks (1 ms serial timeout)."""
 
     def __init__(self, bus: EmulatedBus, baud: int = BAUD) -> None:
         self.bus = bus

@@ -1,0 +1,98 @@
+"""The public builder: from config names (or paths) to a ready Runtime, in one call.
+
+    import runtime
+    with runtime.build(["happy", "sad"], seed=1) as rt:
+        rt.plan(0, "scratch_head", duration_s=2.0)
+        for _ in range(90):
+            rt.tick()
+        print(dict(zip(rt.joint_names, rt.targets_rad[0])))
+
+It is the only assembly path: the CLI, the tests and the benchmarks build through it.
+Every config is read and validated here, before any I/O (the backend is opened by
+``Runtime.open``), with an optional overlay folder whose files take the place of the
+shipped ones (``configs=DIR``, the CLI's ``--configs``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drivers import registry
+from drivers.backend import Backend
+from runtime.base import config
+from runtime.base.errors import InputError
+from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
+from runtime.behaviour.catalog import load_catalog
+from runtime.behaviour.distribution import load_distribution
+from runtime.behaviour.model import Behaviour
+from runtime.behaviour.modulation import load_modulation
+from runtime.behaviour.script import load_script
+from runtime.body.animation import Animation, BodyAnimation, TimedAnimation
+from runtime.body.motion import load_motions
+from runtime.body.skeleton import load_body
+from runtime.body.style import load_styles
+from runtime.loop import Runtime
+
+Name = str | Path
+
+
+def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = None, *, seed: int = 0,
+          rate_hz: float = 30.0, backend: str | Backend | None = "record", scene: Name | None = None,
+          observations: Name = "default", script: Name | None = None, individual: bool = True,
+          animate: bool = True, configs: Name | None = None, **backend_options: Any) -> Runtime:
+    """A Runtime for ``n_agents`` agents (default: one per preset), not yet opened.
+
+    presets: preset names or YAML paths, or one comma list; cycled over the agents.
+    backend: a registered name (``record``, ``sim``, ``dynamixel``; ``backend_options`` go to its
+    constructor), a Backend object of your own, or None for no body. scene: a world that places the agents and names
+    the objects they look at (``sim`` uses ``plain`` when none is given). observations: the observed
+    distribution. script: planned actions (YAML). individual: draw each agent's own base rates
+    (between-subject dispersion). animate: pose the body (False: behaviour and trace only, fast).
+    configs: a folder overlaying the shipped configs. Raises ConfigError or InputError (both
+    AmbleError) naming the bad value.
+    """
+    names = [p.strip() for p in presets.split(",")] if isinstance(presets, str) else list(presets)
+    if not names:
+        raise InputError("presets: give at least one agent preset, e.g. 'neutral'")
+    n = len(names) if n_agents is None else n_agents
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"the number of agents must be an integer of at least 1, got {n_agents!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"the seed must be a whole number of 0 or more, got {seed!r}")
+    with config.overlay(configs):
+        catalog = load_catalog(config.find("actions.yaml"))
+        distribution = load_distribution(observations, catalog)
+        modulation = load_modulation(catalog)
+        loaded = [load_preset(name) for name in names]
+        rng = np.random.default_rng(seed)
+        agents = AgentModel.from_presets([loaded[i % len(loaded)] for i in range(n)], rng, load_physiology())
+        planned = load_script(script, catalog, n) if script is not None else ()
+        world = None
+        if scene is not None or backend == "sim":
+            from sim.scene import load_scene  # a scene is read without a simulator
+            world = load_scene(scene or "plain")
+        objects = world.objects_m if world is not None else {}
+        behaviour = Behaviour.of(catalog, distribution, modulation, n, rng, individual, tuple(objects))
+        animation: Animation = TimedAnimation(n)
+        if animate:
+            skeleton = load_body()
+            start_m, heading_rad = world.placement(n) if world is not None else (None, None)
+            animation = BodyAnimation(skeleton, load_styles(), load_motions(catalog, skeleton), catalog, agents, rng,
+                                      objects=objects, start_m=start_m, heading_rad=heading_rad)
+        body: Backend | None = None
+        if isinstance(backend, str):
+            if backend == "sim":
+                backend_options.setdefault("scene", world)
+            body = registry.make(backend, **backend_options)
+        elif isinstance(backend, Backend):
+            body = backend
+        elif backend is None:  # no body: the animation's targets are only computed (and recorded, if asked)
+            pass
+        else:
+            raise InputError(f"backend: expected a name ({', '.join(sorted(registry.BACKENDS))}) or an object with "
+                             f"the Backend protocol (drivers.backend.Backend), got {type(backend).__name__}")
+    return Runtime(agents, behaviour, animation, rng, rate_hz, backend=body, script=planned)

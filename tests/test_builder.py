@@ -1,0 +1,113 @@
+"""The public builder: the README's Python example, config overlays, a backend of your own."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import runtime
+from drivers.backend import JointState
+from runtime.base.errors import ConfigError, InputError
+from runtime.body.joints import JointSpec
+from runtime.body.style import GAIT
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_readme_python_example_runs() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"## From Python.*?```python\n(.*?)```", readme, re.S).group(1)
+    assert "runtime.build" in code
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[0] == "3.0 (2, 88)"
+
+
+def test_an_overlay_adds_a_preset_and_replaces_a_style(tmp_path: Path) -> None:
+    (tmp_path / "agents").mkdir()
+    (tmp_path / "agents" / "mine.yaml").write_text("emotions: {happy: 1.0}\n")
+    style = yaml.safe_load((ROOT / "configs" / "styles" / "happy.yaml").read_text())
+    style["gait"]["cadence_hz"] = 2.5
+    (tmp_path / "styles").mkdir()
+    (tmp_path / "styles" / "happy.yaml").write_text(yaml.safe_dump(style))
+    with pytest.raises(ConfigError, match="mine"):
+        runtime.build("mine", backend=None)  # not shipped
+    rt = runtime.build("mine", seed=1, backend=None, configs=tmp_path)
+    assert rt.agents.presets == ["mine"]
+    before = rt.animation.walk.phase.copy()
+    rt.tick()  # a fully happy agent walks at the overlay's cadence
+    np.testing.assert_allclose((rt.animation.walk.phase - before) / rt.period_s, 2.5)
+    assert rt.animation.styles.gait[1, GAIT.index("cadence_hz")] == 2.5  # STYLES order: neutral, happy, ...
+
+
+def test_an_overlay_is_validated_like_the_shipped_configs(tmp_path: Path) -> None:
+    (tmp_path / "physiology.yaml").write_text("growth_tau_s: {tiredness: fast}\n")
+    with pytest.raises(ConfigError, match=r"physiology\.yaml: growth_tau_s\.tiredness: expected a number"):
+        runtime.build(backend=None, configs=tmp_path)
+    with pytest.raises(ConfigError, match="no such folder"):
+        runtime.build(backend=None, configs=tmp_path / "missing")
+    (tmp_path / "physiology.yaml").unlink()
+    (tmp_path / "notes.txt").write_text("")
+    with pytest.raises(ConfigError, match="none of them"):
+        runtime.build(backend=None, configs=tmp_path)
+
+
+def test_the_builder_refuses_bad_arguments_by_name() -> None:
+    with pytest.raises(InputError, match="seed"):
+        runtime.build(seed=-1)
+    with pytest.raises(InputError, match="number of agents"):
+        runtime.build(n_agents=0)
+    with pytest.raises(InputError, match="Backend protocol"):
+        runtime.build(backend=object())
+
+
+class WorldBody:
+    """A backend of a user's own, with root motion: the builder takes it as it is."""
+
+    wall_clock = False
+
+    def __init__(self) -> None:
+        self.joints: tuple[JointSpec, ...] = ()
+        self.roots: list[np.ndarray] = []
+        self.opened = self.closed = False
+
+    def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None:
+        self.joints, self.opened, self._q = joints, True, np.zeros((n_agents, len(joints)))
+
+    def write(self, targets_rad: np.ndarray) -> None:
+        self._q = targets_rad.copy()
+
+    def advance(self, dt_s: float) -> None:
+        pass
+
+    def read(self) -> JointState:
+        return JointState(self._q, np.zeros_like(self._q), {})
+
+    def close(self) -> None:
+        self.closed = True
+
+    def set_root(self, root_m: np.ndarray, heading_rad: np.ndarray) -> None:
+        self.roots.append(root_m.copy())
+
+
+def test_a_backend_of_your_own_gets_root_motion_through_its_declared_capability() -> None:
+    body = WorldBody()
+    with runtime.build("neutral", 2, seed=3, backend=body) as rt:
+        assert body.opened and len(body.joints) == 88
+        for _ in range(30):
+            rt.tick()
+        np.testing.assert_array_equal(body.roots[-1], rt.animation.root()[0])
+    assert body.closed and len(body.roots) == 30
+    assert body.roots[-1][:, 0].min() > body.roots[0][:, 0].max()  # walked forward
+
+
+def test_ticking_before_open_is_refused_with_the_fix() -> None:
+    rt = runtime.build("neutral", backend="record")
+    with pytest.raises(runtime.base.errors.AmbleError, match="open the runtime"):
+        rt.tick()
