@@ -35,6 +35,7 @@ from runtime.body.animation import Animation, BodyAnimation, TimedAnimation
 from runtime.body.motion import load_motions
 from runtime.body.skeleton import load_body
 from runtime.body.style import load_styles
+from runtime.body.walk import load_walk
 from runtime.loop import Runtime
 
 Name = str | Path
@@ -82,7 +83,7 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
             skeleton = load_body()
             start_m, heading_rad = world.placement(n) if world is not None else (None, None)
             animation = BodyAnimation(skeleton, load_styles(), load_motions(catalog, skeleton), catalog, agents, rng,
-                                      objects=objects, start_m=start_m, heading_rad=heading_rad)
+                                      objects=objects, start_m=start_m, heading_rad=heading_rad, walk=load_walk())
         body: Backend | None = None
         if isinstance(backend, str):
             if backend == "sim":

@@ -42,7 +42,7 @@ def test_an_overlay_adds_a_preset_and_replaces_a_style(tmp_path: Path) -> None:
     assert rt.agents.presets == ["mine"]
     before = rt.animation.walk.phase.copy()
     rt.tick()  # a fully happy agent walks at the overlay's cadence
-    np.testing.assert_allclose((rt.animation.walk.phase - before) / rt.period_s, 2.5)
+    np.testing.assert_allclose((rt.animation.walk.phase - before) / rt.period_s, 2.5, rtol=1e-4)  # tiredness grows
     assert rt.animation.styles.gait[1, GAIT.index("cadence_hz")] == 2.5  # STYLES order: neutral, happy, ...
 
 

@@ -13,6 +13,7 @@ system reads ``style_weights()`` and ``handedness`` for walking style and arm ch
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -106,6 +107,19 @@ def _draw_choice(node: Node, choices: tuple[str, ...], rng: np.random.Generator,
     if p.sum() <= 0:
         raise node.error("choice probabilities with a positive sum")
     return rng.choice(np.array(labels, dtype=object), size=n, p=p / p.sum())
+
+
+def parameter_weights(node: Node, rows: Sequence[str], lo: float = -10.0, hi: float = 10.0) -> np.ndarray:
+    """A ``{row: {parameter: weight}}`` mapping as a (len(rows), len(PARAMETERS)) array (0 where absent).
+
+    Used wherever a config says how agent parameters move something log-linearly
+    (rates in modulation.yaml, the walk in walk.yaml). ConfigError names an unknown row or parameter.
+    """
+    weights = np.zeros((len(rows), len(PARAMETERS)))
+    for row, entries in node.mapping(allowed=rows).items():
+        for param, w in entries.mapping(allowed=PARAMETERS).items():
+            weights[list(rows).index(row), COLUMN[param]] = w.number(lo, hi)
+    return weights
 
 
 @dataclass(frozen=True)

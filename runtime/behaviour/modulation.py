@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.base import config
-from .agent import COLUMN, PARAMETERS
+from .agent import parameter_weights
 from .catalog import Catalog
 
 
@@ -31,8 +31,4 @@ def load_modulation(catalog: Catalog, path: str | Path | None = None) -> Modulat
     """Read the weights; unknown actions or parameters are ConfigErrors naming the valid ones."""
     root = config.load(path or config.find("modulation.yaml"))
     root.mapping(allowed=("weights",))
-    weights = np.zeros((len(catalog), len(PARAMETERS)))
-    for action, row in root["weights"].mapping(allowed=catalog.names).items():
-        for param, w in row.mapping(allowed=PARAMETERS).items():
-            weights[catalog.index(action), COLUMN[param]] = w.number(-10.0, 10.0)
-    return Modulation(weights)
+    return Modulation(parameter_weights(root["weights"], catalog.names))

@@ -29,7 +29,7 @@ from runtime.behaviour.par import PAR
 from runtime.behaviour.resources import Resource
 from .skeleton import Skeleton, joint_angles
 from .style import Styles
-from .walk import Walk
+from .walk import Walk, WalkConfig
 
 _NECK_SHARE = 0.4      # of a head turn, the neck's part; the head does the rest
 _GLANCE_SHIFT_S = 0.35  # time to move the gaze from one glance to the next
@@ -92,12 +92,13 @@ def _ramp(x: np.ndarray) -> np.ndarray:
 class BodyAnimation:
     def __init__(self, skeleton: Skeleton, styles: Styles, motions: Motions, catalog: Catalog,
                  agents: AgentModel, rng: np.random.Generator, objects: dict[str, np.ndarray] | None = None,
-                 start_m: np.ndarray | None = None, heading_rad: np.ndarray | None = None) -> None:
+                 start_m: np.ndarray | None = None, heading_rad: np.ndarray | None = None,
+                 walk: WalkConfig | None = None) -> None:
         self.sk, self.styles, self.motions, self.catalog, self.agents, self.rng = \
             skeleton, styles, motions, catalog, agents, rng
         self.joints = skeleton.dofs
         self.objects = objects or {}
-        self.walk = Walk(skeleton, agents.n, start_m, heading_rad)
+        self.walk = Walk(skeleton, agents.n, walk, start_m, heading_rad)
         self.running = [_Group() for _ in catalog.actions]  # per action
         self.previous: np.ndarray | None = None
         self._emotions = np.full((agents.n, len(EMOTION_COLUMNS)), np.nan)  # those self._style was blended for
@@ -157,7 +158,7 @@ class BodyAnimation:
         if not (emotions == self._emotions).all():  # reblend only when some agent's emotions changed
             self._style, self._emotions = self.styles.blend(self.agents.style_weights()), emotions
         style = self._style
-        self.walk.advance(dt_s, style)
+        self.walk.advance(dt_s, style, self.agents.params)
         q_walk = self.walk.pose(style)
         q_act = q_walk.copy()
         weight = np.zeros_like(q_walk)

@@ -52,10 +52,14 @@ class Styles:
         return np.hstack([self.gait, self.posture, self.curves.reshape(len(self.curves), -1)])
 
 
-def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0) -> np.ndarray:
-    """R(t) for every style DOF: curves (n, k, 5), t (n,) -> (n, k) radians; shift_rad: scalar or (k,)."""
+def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0,
+          amplitude: np.ndarray | None = None) -> np.ndarray:
+    """R(t) for every style DOF: curves (n, k, 5), t (n,) -> (n, k) radians; shift_rad: scalar or (k,);
+    amplitude (n,): scales each agent's A (the swinging part; B, the held part, stays)."""
     A, a, b, p, B = curves.transpose(2, 0, 1)
     s = sine(a * t[:, None] + b + shift_rad)
+    if amplitude is not None:
+        A = A * amplitude[:, None]
     return A * np.copysign(np.abs(s) ** p, s) + B
 
 

@@ -1,32 +1,93 @@
-"""Walking (paper §4.2.1-4.2.3): gait phase, root motion, leg IK and the upper-body style.
+"""Walking (paper §4.2.1-4.2.3): gait phase, closed-loop foot placement, steering, leg IK, style.
 
 One gait phase t in [-1, 1) per agent synchronises everything: t = 0 the left foot
-lands, t = +-1 the right. The stance foot stays where it landed; the pelvis moves
-forward one step length per step, so the stance foot cannot slide; the swing foot
-travels from where it lifted off to one step ahead of the stance foot, peaking at the
-style's lift height at the style's key position (Figure 6). Leg angles come from
-two-bone IK with the feet kept flat. The upper body follows the style curves; the
-lower N - i spine joints counter-rotate the pelvis, so nothing above joint i turns
-with the hips.
+lands, t = +-1 the right. Foot placement is closed-loop (§4.2.3): each tick the swing
+foot's goal is computed from the stance (root) foot, the heading and the step length
+(one step ahead, across to its own side), and at touch-down the foot is put exactly on
+it; the stance foot stays where it landed, its yaw too. The pelvis moves from the feet's
+midpoint at one touch-down to their midpoint at the next, so no error can accumulate,
+whatever the tick rate. The swing foot eases from where it lifted off to its goal,
+rising to the style's lift height at the style's key position (Figure 6).
+
+The walk steers: a desired speed and turn rate per agent (``steer``; left unset, the
+style's own pace straight ahead), followed with bounded acceleration; cadence and step
+length share a speed change (``configs/walk.yaml``). Asked to stop, the agent shortens
+its steps to nothing and stands with both feet down; its upper body keeps idling.
+Beyond the emotion styles, tiredness, boredom and role scale the gait numbers, the arm
+swing and the posture (walk.yaml ``modulation``). Leg angles come from two-bone IK with
+the feet kept flat; the upper body follows the style curves; the lower N - i spine
+joints counter-rotate the pelvis, so nothing above joint i turns with the hips.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+
 import numpy as np
 
+from runtime.base import config
+from runtime.behaviour.agent import parameter_weights
+
 from .ik import two_bone
-from .skeleton import Skeleton, cos_sin, fractional, joint_angles, local_rotation, rotation, sine
+from .skeleton import Skeleton, cos_sin, fractional, joint_angles, local_rotation, rotation, sine, wrap_angle
 from .style import ARM_DOFS, GAIT, STYLE_DOFS, Styles, curve
 
 _LEGS = ("l", "r")
+_PACE_MARGIN = 0.85  # the share of a leg joint's velocity limit the gait keeps below
+_PACE_RECOVERY_PER_S = 0.05  # how fast a lowered speed cap lifts again, per second
+_SOFT_MIN_M = 0.01  # how smoothly the pelvis height passes from one leg's reach to the other's
+GAIT_MODULATED = ("cadence_hz", "step_length_m", "lift_m", "arm_swing")
+POSTURE_OFFSETS = ("neck_pitch", "head_pitch", "upper_spine_pitch")
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """``configs/walk.yaml``: weights (rows, n_parameters) and the steering and idle numbers."""
+
+    gait_weights: np.ndarray     # (4, n_parameters): GAIT_MODULATED rows, log-linear factors
+    posture_weights: np.ndarray  # (3, n_parameters): POSTURE_OFFSETS rows, rad per unit parameter
+    acceleration_m_s2: float
+    max_speed_m_s: float
+    max_turn_rad_s: float
+    cadence_exponent: float
+    cadence_range: tuple[float, float]
+    max_step_ratio: float
+    stop_below_m_s: float
+    restyle_s: float
+    breath_hz: float
+    breath_rad: float
+
+
+def load_walk(path: str | Path | None = None) -> WalkConfig:
+    """Read walk.yaml; ConfigError names a bad value with its file and key."""
+    root = config.load(path or config.find("walk.yaml"))
+    root.mapping(allowed=("modulation", "posture_rad", "steering", "idle"))
+    steer = root["steering"]
+    steer.mapping(allowed=("acceleration_m_s2", "max_speed_m_s", "max_turn_rad_s", "cadence_exponent",
+                           "cadence_range", "max_step_ratio", "stop_below_m_s", "restyle_s"))
+    lo, hi = steer["cadence_range"].numbers(2, 0.1, 3.0, "[at least, at most], each in 0.1..3")
+    if lo > hi:
+        raise steer["cadence_range"].error("[at least, at most] with at least <= at most")
+    idle = root["idle"]
+    idle.mapping(allowed=("breath_hz", "breath_rad"))
+    return WalkConfig(
+        parameter_weights(root["modulation"], GAIT_MODULATED, -5.0, 5.0),
+        parameter_weights(root["posture_rad"], POSTURE_OFFSETS, -1.0, 1.0),
+        steer["acceleration_m_s2"].number(0.0, 20.0, lo_open=True), steer["max_speed_m_s"].number(0.0, 10.0, lo_open=True),
+        steer["max_turn_rad_s"].number(0.0, 10.0), steer["cadence_exponent"].number(0.0, 1.0),
+        (lo, hi), steer["max_step_ratio"].number(1.0, 3.0), steer["stop_below_m_s"].number(0.0, 1.0),
+        steer["restyle_s"].number(0.0, 30.0, lo_open=True),
+        idle["breath_hz"].number(0.0, 2.0), idle["breath_rad"].number(0.0, 0.2))
 
 
 class Walk:
     """Gait state of n agents: phase, root position and heading, foot positions."""
 
-    def __init__(self, skeleton: Skeleton, n_agents: int, start_m: np.ndarray | None = None,
-                 heading_rad: np.ndarray | None = None) -> None:
+    def __init__(self, skeleton: Skeleton, n_agents: int, walk: WalkConfig | None = None,
+                 start_m: np.ndarray | None = None, heading_rad: np.ndarray | None = None) -> None:
         self.sk = skeleton
+        self.cfg = walk or load_walk()
         self.phase = np.zeros(n_agents)  # t in [-1, 1); starts with the left foot landing
         self.heading_rad = np.zeros(n_agents) if heading_rad is None else np.asarray(heading_rad, float)
         start = np.zeros((n_agents, 2)) if start_m is None else np.asarray(start_m, float)[:, :2]
@@ -38,9 +99,27 @@ class Walk:
         self.thigh_m, self.shank_m = float(np.linalg.norm(knee)), float(np.linalg.norm(ankle))
         self.ankle_height_m = -skeleton.sites["l_heel"][1][2]
         self.feet = np.zeros((n_agents, 2, 2))  # world xy of the left and right ankle, placed at the first step
-        self.liftoff = self.feet.copy()
+        self.foot_yaw = np.zeros((n_agents, 2))  # each foot's heading, kept while it is planted
+        self.liftoff = self.feet.copy()          # where the swing foot lifted off, and its yaw then
+        self.liftoff_yaw = self.foot_yaw.copy()
+        self.pelvis_from = self.root_xy.copy()   # the pelvis at the last touch-down (the feet's midpoint)
         self._placed = False
         self.lift_z = np.zeros((n_agents, 2))
+        # Steering: desired speed (NaN: the style's own pace) and turn rate, and what the walk does now.
+        self.desired_speed_m_s = np.full(n_agents, np.nan)
+        self.turn_rad_s = np.zeros(n_agents)
+        self.speed_m_s = np.zeros(n_agents)
+        self.standing = np.zeros(n_agents, dtype=bool)
+        self.step_m = np.zeros(n_agents)         # the current step length
+        self.swing = np.ones(n_agents)           # style-curve amplitude: speed share x arm-swing factor
+        self.sway = np.ones(n_agents)            # pelvis rotation amplitude: the speed share
+        self.posture_rad = np.zeros((n_agents, len(POSTURE_OFFSETS)))  # the agent model's posture offsets
+        self.speed_cap_m_s = np.full(n_agents, np.inf)  # lowered while the legs come near their velocity limits
+        self._legs_before: np.ndarray | None = None
+        self._gait_now: np.ndarray | None = None  # (n, 2) cadence and step length the gait has reached
+        self._dt_s = 0.0
+        self.time_s = 0.0
+        self._breath_phase = (np.arange(n_agents) * 0.618034) % 1.0  # so a crowd does not breathe in step
         self.root_z = np.full(n_agents, skeleton.standing_height_m)
         self.root_m = np.column_stack([self.root_xy, self.root_z])  # the pelvis in the world, (n, 3)
         self._rows = np.arange(n_agents)
@@ -55,6 +134,7 @@ class Walk:
         self._sway_dofs = [self._d["pelvis_yaw"], self._d["pelvis_roll"]]
         self._sway_cols = [GAIT.index("pelvis_yaw_rad"), GAIT.index("pelvis_roll_rad")]
         self._posture_dofs = [self._d["neck_pitch"], self._d["head_pitch"]]  # in POSTURE order
+        self._upper_pitch_dofs = skeleton.dof_indices(skeleton.upper_spine, "pitch")
         # The style curves are evaluated for the 11 style DOFs (left side) and then the arm DOFs again
         # shifted by pi (the right side): columns [0, 11) and [11, 16) of one (n, 16) evaluation.
         n_style, n_arm = len(STYLE_DOFS), len(ARM_DOFS)
@@ -79,50 +159,126 @@ class Walk:
                         for j in (self._hips[0], self._knees[0], self._ankles[0], skeleton.lower_spine[0])}
         self._leg_dofs = [d for side in range(2) for j in (self._hips[side], self._knees[side], self._ankles[side])
                           for d in skeleton.joints[j].dofs]
+        self._leg_vmax = skeleton.max_velocity_rad_s[self._leg_dofs]
         # M R M with M = diag(1, -1, 1) for the right-leg half of a (2n, 3, 3) stack, as a sign mask.
         self._mirror_signs = np.ones((2 * n_agents, 3, 3))
         self._mirror_signs[n_agents:] = np.outer([1.0, -1.0, 1.0], [1.0, -1.0, 1.0])
         self._hip_offsets = np.repeat([skeleton.joints[j].offset_m for j in self._hips], n_agents, axis=0)  # (2n, 3)
 
-    def advance(self, dt_s: float, style: Styles) -> None:
-        """Move the gait on by dt_s with each agent's blended style."""
-        cadence, step, lift_m, lift_at, knee_bend = (style.gait[:, k] for k in self._gait_cols)
+    def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None = None,
+              turn_rad_s: float | np.ndarray | None = None) -> None:
+        """Set the desired speed (m/s; NaN: the style's own pace; 0: stop) and turn rate (rad/s, left
+        positive) of some agents; either may change every tick. Requests beyond walk.yaml's bounds are clamped."""
+        if speed_m_s is not None:
+            self.desired_speed_m_s[agents] = np.minimum(np.maximum(speed_m_s, 0.0), self.cfg.max_speed_m_s)
+        if turn_rad_s is not None:
+            self.turn_rad_s[agents] = np.clip(turn_rad_s, -self.cfg.max_turn_rad_s, self.cfg.max_turn_rad_s)
+
+    def advance(self, dt_s: float, style: Styles, params: np.ndarray) -> None:
+        """Move the gait on by dt_s with each agent's blended style and parameters (n, n_parameters)."""
+        cfg = self.cfg
+        factors = np.exp(params @ cfg.gait_weights.T)  # (n, 4) in GAIT_MODULATED order
+        cadence0, step0, lift_m, lift_at, knee_bend = (style.gait[:, k] for k in self._gait_cols)
+        cadence0, step0, lift_m = cadence0 * factors[:, 0], step0 * factors[:, 1], lift_m * factors[:, 2]
+        # A new style (emotions, tiredness) reaches the gait over restyle_s, so cadence never jumps.
+        if self._gait_now is None:
+            self._gait_now = np.stack([cadence0, step0], axis=1)
+        else:
+            self._gait_now += (np.stack([cadence0, step0], axis=1) - self._gait_now) * -np.expm1(-dt_s / cfg.restyle_s)
+        cadence0, step0 = self._gait_now[:, 0], self._gait_now[:, 1]
+        self.posture_rad = params @ cfg.posture_weights.T
+        natural = cadence0 * step0
+        want = np.where(np.isnan(self.desired_speed_m_s), natural, self.desired_speed_m_s)
+        want = np.minimum(want, self.speed_cap_m_s)
+        stopping = want < cfg.stop_below_m_s
+        if not self._placed:
+            self._place(np.where(stopping, 0.0, want), step0)
+        step_dv = cfg.acceleration_m_s2 * dt_s
+        self.speed_m_s = np.minimum(np.maximum(want, self.speed_m_s - step_dv), self.speed_m_s + step_dv)
+        speed = self.speed_m_s
+        ratio = speed / natural
+        cadence = cadence0 * np.clip(ratio ** cfg.cadence_exponent, *cfg.cadence_range)
+        step = np.minimum(speed / cadence, step0 * cfg.max_step_ratio)
+        cadence = np.maximum(cadence, speed / (step0 * cfg.max_step_ratio))  # the longest step, then faster
+        step = np.where(stopping & (speed < cfg.stop_below_m_s), 0.0, step)  # the last step closes the feet
+        self.step_m = step
+        self.swing = np.minimum(ratio, 1.3) * factors[:, 3]
+        self.sway = np.minimum(ratio, 1.3)
+        # A standing agent starts stepping again when asked to move or to turn.
+        self.standing &= stopping & (self.turn_rad_s == 0.0)
+        moving = ~self.standing
+        self.heading_rad = self.heading_rad + np.where(moving, self.turn_rad_s * dt_s, 0.0)
+        self.time_s += dt_s
+        self._dt_s = dt_s
         c, s = cos_sin(self.heading_rad)
-        fwd, side = np.array([c, s]).T, np.array([-s, c]).T  # the heading and its left
-        if not self._placed:  # left foot landing half a step ahead, right foot half a step behind
-            half = fwd * (step / 2)[:, None]
-            self.feet = np.stack([self.root_xy + half + side * self.hip_y_m, self.root_xy - half - side * self.hip_y_m],
-                                 axis=1)
-            self.liftoff = self.feet.copy()
-            self._placed = True
+        fwd, side = np.stack([c, s], axis=1), np.stack([-s, c], axis=1)  # the heading and its left
         old = self.phase
-        new = old + cadence * dt_s
-        left_lands = (old < 0) & (new >= 0)
-        right_lands = new >= 1.0
-        new[right_lands] -= 2.0
-        # The foot that lands becomes stance; the other one lifts off from where it stands.
-        self.liftoff[left_lands, 1] = self.feet[left_lands, 1]
-        self.liftoff[right_lands, 0] = self.feet[right_lands, 0]
+        new = old + np.where(moving, cadence * dt_s, 0.0)
+        lands = ((old < 0) & (new >= 0)) | (new >= 1.0)
+        new[new >= 1.0] -= 2.0
+        rows = self._rows
+        if lands.any():  # the swing foot lands exactly on its goal; the pelvis is then at the feet's midpoint
+            k = np.flatnonzero(lands)
+            was_stance = (old[k] < 0).astype(int)  # 1: the right foot stood, so the left one lands
+            goal = self._goal(k, was_stance, fwd[k], side[k], step[k])
+            self.feet[k, 1 - was_stance] = goal
+            self.foot_yaw[k, 1 - was_stance] = self.heading_rad[k]
+            self.pelvis_from[k] = 0.5 * (self.feet[k, was_stance] + goal)
+            self.liftoff[k, was_stance] = self.feet[k, was_stance]
+            self.liftoff_yaw[k, was_stance] = self.foot_yaw[k, was_stance]
+            stands = stopping[k] & (speed[k] < cfg.stop_below_m_s) & (self.turn_rad_s[k] == 0.0)
+            if stands.any():  # both feet down: stand at the touch-down
+                still = k[stands]
+                self.standing[still] = True
+                new[still] = np.where(was_stance[stands] == 1, 0.0, -1.0)
         self.phase = new
-        self.root_xy = self.root_xy + fwd * (step * cadence * dt_s)[:, None]
         stance = (new < 0).astype(int)  # 0: left stance, 1: right
         swing = 1 - stance
-        rows = self._rows
         u = new - np.floor(new)          # progress through this step, [0, 1)
         stance_xy = self.feet[rows, stance]
-        # one step ahead of the stance foot, across to the swing foot's side (its left for the left foot)
-        landing = stance_xy + fwd * step[:, None] + side * ((2 * self.hip_y_m) * (2 * stance - 1))[:, None]
-        ease = (u * u * (3 - 2 * u))[:, None]  # zero speed at lift-off and at landing
+        goal = self._goal(rows, stance, fwd, side, step)
+        ease = u * u * (3 - 2 * u)       # zero speed at lift-off and at landing
         start = self.liftoff[rows, swing]
-        self.feet[rows, swing] = start + (landing - start) * ease
+        self.feet[rows, swing] = start + (goal - start) * ease[:, None]
+        turn = wrap_angle(self.heading_rad - self.liftoff_yaw[rows, swing])
+        self.foot_yaw[rows, swing] = self.liftoff_yaw[rows, swing] + turn * ease
         key = np.minimum(np.maximum(lift_at, 0.05), 0.95)
         rise = np.where(u < key, u / key, (1 - u) / (1 - key))
-        self.lift_z[rows, swing] = lift_m * sine(0.5 * np.pi * rise) ** 2
+        self.lift_z[rows, swing] = np.minimum(lift_m, step) * sine(0.5 * np.pi * rise) ** 2
         self.lift_z[rows, stance] = 0.0
+        # The pelvis: from the midpoint at the last touch-down to the midpoint at the next, at even speed.
+        self.root_xy = self.pelvis_from + (0.5 * (stance_xy + goal) - self.pelvis_from) * u[:, None]
+        # The pelvis height lets both legs reach their ankles with the style's knee bend: a smooth minimum of
+        # what each foot allows (the swing foot ahead before landing and behind after lift-off binds too,
+        # so no leg straightens to its limit and snaps back: the knee targets stay continuous).
         leg_m = (self.thigh_m + self.shank_m) * (1 - knee_bend)
-        along = np.einsum("ni,ni->n", self.root_xy - stance_xy, fwd)
-        self.root_z = self.ankle_height_m + np.sqrt(np.maximum(leg_m ** 2 - along ** 2, 0.25 * leg_m ** 2))
+        along = np.einsum("nki,ni->nk", self.feet - self.root_xy[:, None, :], fwd)  # (n, 2)
+        reach = self.lift_z + np.sqrt(np.maximum(leg_m[:, None] ** 2 - along ** 2, 0.25 * leg_m[:, None] ** 2))
+        low = reach.min(axis=1)
+        soft = _SOFT_MIN_M * np.log1p(np.exp(-np.abs(reach[:, 0] - reach[:, 1]) / _SOFT_MIN_M))
+        self.root_z = self.ankle_height_m + low - soft
         self.root_m = np.concatenate([self.root_xy, self.root_z[:, None]], axis=1)
+
+    def _goal(self, rows: np.ndarray, stance: np.ndarray, fwd: np.ndarray, side: np.ndarray,
+              step: np.ndarray) -> np.ndarray:
+        """The swing foot's landing point (k, 2): one step ahead of the stance foot, across to its own side."""
+        across = (2 * self.hip_y_m) * (2 * stance - 1)  # to the left of the right foot, or right of the left
+        return self.feet[rows, stance] + fwd * step[:, None] + side * across[:, None]
+
+    def _place(self, speed_m_s: np.ndarray, step0: np.ndarray) -> None:
+        """Before the first tick: walkers mid-stride (left foot landing half a step ahead, the right half a
+        step behind), at their pace; agents asked to stand, feet side by side."""
+        c, s = cos_sin(self.heading_rad)
+        fwd, side = np.stack([c, s], axis=1), np.stack([-s, c], axis=1)
+        half = fwd * (0.5 * np.where(speed_m_s > 0, step0, 0.0))[:, None]
+        self.feet = np.stack([self.root_xy + half + side * self.hip_y_m, self.root_xy - half - side * self.hip_y_m],
+                             axis=1)
+        self.foot_yaw = np.stack([self.heading_rad, self.heading_rad], axis=1)
+        self.liftoff, self.liftoff_yaw = self.feet.copy(), self.foot_yaw.copy()
+        self.pelvis_from = self.feet.mean(axis=1)
+        self.speed_m_s = speed_m_s.copy()
+        self.standing = speed_m_s <= 0
+        self._placed = True
 
     def ankles_m(self) -> np.ndarray:
         """Ankle goals (n, 2, 3) world: the feet on the ground, the swing foot lifted."""
@@ -133,9 +289,11 @@ class Walk:
         sk, t = self.sk, self.phase
         n = len(t)
         q = np.zeros((n, len(sk.dofs)))
-        q[:, self._sway_dofs] = style.gait[:, self._sway_cols] * sine(np.pi * t)[:, None]
-        curves = curve(style.both_sides, t, self._shift)
+        q[:, self._sway_dofs] = style.gait[:, self._sway_cols] * (self.sway * sine(np.pi * t))[:, None]
+        curves = curve(style.both_sides, t, self._shift, self.swing)
         q[:, self._style_dofs] = curves[:, self._style_cols] * self._style_scale
+        breath = self.cfg.breath_rad * sine(2 * np.pi * (self.cfg.breath_hz * self.time_s + self._breath_phase))
+        q[:, self._upper_pitch_dofs] += ((self.posture_rad[:, 2] + breath) / len(self._upper_pitch_dofs))[:, None]
         share = curves[:, self._lower_cols] / len(sk.lower_spine)  # each lower spine joint's part of the style
         # The pelvis's rotation in the heading frame and in the world (its yaw comes first, so the heading adds
         # to it) and, when the lower spine turns about the same axes (the default body), its style share: one call.
@@ -145,10 +303,25 @@ class Walk:
         rotations = rotation(sk.joints[0], angles)
         pelvis, world = rotations[:n], rotations[n: 2 * n]
         self._legs(q, pelvis, world)
+        self._adapt(q[:, self._leg_dofs])
         shared = rotations[2 * n:] if self._share_as_pelvis else rotation(sk.joints[sk.lower_spine[0]], share)
         self._counter_rotate(q, shared, pelvis)
-        q[:, self._posture_dofs] = style.posture
+        q[:, self._posture_dofs] = style.posture + self.posture_rad[:, :2]
         return q
+
+    def _adapt(self, legs_rad: np.ndarray) -> None:
+        """Where a leg joint moves faster than ``_PACE_MARGIN`` of its velocity limit, cap that agent's speed
+        so it would not (joint speeds grow with walking speed); the cap lifts slowly once clear. The gait
+        then takes shorter, slower steps instead of a clamped joint sliding the foot. legs_rad: (n, leg DOFs)."""
+        dt_s = self._dt_s
+        if self._legs_before is not None and dt_s > 0:
+            use = np.abs(legs_rad - self._legs_before) / (self._leg_vmax * dt_s)
+            worst = use.max(axis=1)
+            near = worst > _PACE_MARGIN
+            relaxed = self.speed_cap_m_s * (1.0 + _PACE_RECOVERY_PER_S * dt_s)
+            self.speed_cap_m_s = np.where(near, np.minimum(self.speed_cap_m_s, self.speed_m_s * _PACE_MARGIN
+                                                           / np.maximum(worst, 1e-9)), relaxed)
+        self._legs_before = legs_rad
 
     def counter_rotate(self, q: np.ndarray, style_roll_pitch_yaw: np.ndarray) -> None:
         """Set the lower spine in q (n, n_dofs) from q's pelvis DOFs and the group's style rotation
@@ -176,9 +349,15 @@ class Walk:
         ankles = self.ankles_m() - self.root_m[:, None, :]
         # world -> pelvis frame (world^T v), both legs stacked side-major: (2n, 3)
         goals = np.einsum("nji,snj->sni", world, ankles.transpose(1, 0, 2)).reshape(2 * n, 3)
-        fwd = pelvis[:, 0]  # the heading in the pelvis frame: world^T R_z(heading) e_x = pelvis^T e_x
-        thigh, flex = two_bone(self._hip_offsets, goals, np.concatenate([fwd, fwd]), self.thigh_m, self.shank_m,
-                               bend=-1.0)  # knees forward
+        # Each foot points along its own yaw (kept while planted): relative to the heading, delta. In the
+        # pelvis frame that direction is pelvis^T R_z(delta) e_x (world^T R_z(heading) = pelvis^T).
+        delta = wrap_angle(self.foot_yaw - self.heading_rad[:, None]).T.reshape(2 * n)  # side-major
+        dc, ds = cos_sin(delta)
+        turn = np.zeros((2 * n, 3, 3))
+        turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = dc, -ds, ds, dc, 1.0
+        pelvis_t = np.swapaxes(np.concatenate([pelvis, pelvis]), 1, 2)
+        toe = np.einsum("nij,nj->ni", pelvis_t[:, :, :2], np.stack([dc, ds], axis=1))
+        thigh, flex = two_bone(self._hip_offsets, goals, toe, self.thigh_m, self.shank_m, bend=-1.0)  # knees forward
         hip_q = joint_angles(hip, thigh * self._mirror_signs, *self._limits[self._hips[0]])
         knee_lo, knee_hi = self._limits[self._knees[0]]
         knee_q = np.minimum(np.maximum(flex, knee_lo[0]), knee_hi[0])
@@ -187,8 +366,9 @@ class Walk:
         shank = thigh.copy()
         shank[:, :, 0] = thigh[:, :, 0] * kc - thigh[:, :, 2] * ks
         shank[:, :, 2] = thigh[:, :, 0] * ks + thigh[:, :, 2] * kc
-        # The flat foot in the pelvis frame is pelvis^T, so the ankle's local rotation is (pelvis @ shank)^T.
-        ankle_local = np.swapaxes((pelvis @ shank.reshape(2, n, 3, 3)).reshape(2 * n, 3, 3), 1, 2)
+        # The flat foot in the pelvis frame is pelvis^T R_z(delta), so the ankle's local rotation is
+        # (pelvis @ shank)^T R_z(delta).
+        ankle_local = np.swapaxes((pelvis @ shank.reshape(2, n, 3, 3)).reshape(2 * n, 3, 3), 1, 2) @ turn
         ankle_q = joint_angles(ankle, ankle_local * self._mirror_signs, *self._limits[self._ankles[0]])
         legs = np.concatenate([hip_q, knee_q[:, None], ankle_q], axis=1)  # (2n, leg DOFs), side-major
         q[:, self._leg_dofs] = legs.reshape(2, n, -1).transpose(1, 0, 2).reshape(n, -1)

@@ -8,7 +8,7 @@ from runtime import build
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.behaviour.agent import STYLES, AgentModel, load_physiology, load_preset
+from runtime.behaviour.agent import PARAMETERS, STYLES, AgentModel, load_physiology, load_preset
 from runtime.body.animation import BodyAnimation
 from runtime.behaviour.catalog import load_catalog
 from runtime.body.ik import swivel_direction, two_bone
@@ -24,6 +24,7 @@ STYLE_FILES = load_styles()
 CATALOG = load_catalog()
 MOTIONS = load_motions(CATALOG, SK)
 DT_S = 1 / 30
+NEUTRAL_PARAMS = np.zeros((1, len(PARAMETERS)))  # every agent parameter at 0: the style alone
 
 
 def pure(style: str, n: int = 1):
@@ -34,7 +35,7 @@ def walk_frames(style: str, seconds: float, dt_s: float = DT_S) -> tuple[Walk, l
     w, s = Walk(SK, 1), pure(style)
     frames = []
     for _ in range(int(seconds / dt_s)):
-        w.advance(dt_s, s)
+        w.advance(dt_s, s, NEUTRAL_PARAMS)
         q = w.pose(s)
         frames.append((w.phase[0], q, *SK.fk(q, w.root_m, w.heading_rad)))
     return w, frames
@@ -146,7 +147,7 @@ def test_stance_foot_does_not_slip(style: str) -> None:
 
 def test_upper_spine_does_not_turn_with_the_pelvis() -> None:
     w, s = Walk(SK, 50), pure("neutral", 50)
-    w.advance(DT_S, s)
+    w.advance(DT_S, s, np.zeros((50, len(PARAMETERS))))
     q = w.pose(s)
     rng = np.random.default_rng(2)
     twisted = q.copy()
@@ -226,11 +227,18 @@ def test_an_emotion_set_while_walking_restyles_the_walk_from_the_next_tick() -> 
 
     for _ in range(5):
         rt.tick()
-    np.testing.assert_allclose(cadence_hz(), cadence[STYLES.index("neutral")], rtol=1e-9)
+    neutral = cadence_hz()  # the neutral style's, scaled a little by the preset's tiredness (walk.yaml)
+    assert neutral[0] == pytest.approx(neutral[1]) and neutral[0] == pytest.approx(
+        cadence[STYLES.index("neutral")], rel=0.1)
     rt.agents.set(1, "sad", 1.0)
-    np.testing.assert_allclose(cadence_hz(), cadence[[STYLES.index("neutral"), STYLES.index("sad")]], rtol=1e-9)
+    # From the next tick the sad agent slows toward its style's pace (speed changes with bounded acceleration).
+    first = cadence_hz()
+    assert first[0] == pytest.approx(neutral[0], rel=1e-4) and first[1] < neutral[1] - 1e-3
+    for _ in range(90):
+        slowed = cadence_hz()
+    assert slowed[1] < cadence[STYLES.index("sad")] * 1.05
     rt.agents.set(1, "sad", 0.0)
-    np.testing.assert_allclose(cadence_hz(), cadence[STYLES.index("neutral")], rtol=1e-9)
+    assert cadence_hz()[1] > slowed[1]
 
 
 # -- actions and blending ----------------------------------------------------------------------
