@@ -133,6 +133,21 @@ class Runtime:
                                               bool(self.agents.dominant_right[agent]), 1.0, 0.0, hand=hand)
         return self.execution.submit(par)
 
+    def steer(self, agents: int | Sequence[int] | slice = slice(None), speed_m_s: float | np.ndarray | None = None,
+              turn_rad_s: float | np.ndarray | None = None) -> None:
+        """Steer the walk of some agents (default all) from the next tick: desired speed in m/s (NaN: the
+        style's own pace; 0: stop, both feet down) and turn rate in rad/s (left positive). Either may change
+        every tick; the walk follows with bounded acceleration and turns through its steps."""
+        if not isinstance(agents, slice):
+            rows = np.atleast_1d(np.asarray(agents))
+            for agent in rows.tolist():
+                self.agents.check_agent(agent)
+            agents = rows
+        for name, value in (("speed_m_s", speed_m_s), ("turn_rad_s", turn_rad_s)):
+            if value is not None and np.isinf(value).any():
+                raise AmbleError(f"steer: {name} must be finite (or NaN for speed: the style's own pace), got {value!r}")
+        self.animation.steer(agents, speed_m_s, turn_rad_s)
+
     # -- the tick -----------------------------------------------------------------------------------
     def tick(self, steps: int = 1) -> list[Event]:
         """Advance by ``steps`` periods as one tick. Returns this tick's events."""

@@ -19,6 +19,8 @@ from typing import Protocol
 
 import numpy as np
 
+from runtime.base.errors import AmbleError
+
 from .joints import JointSpec
 
 from runtime.behaviour.agent import EMOTION_COLUMNS, AgentModel
@@ -44,6 +46,10 @@ class Animation(Protocol):
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         """World position (n_agents, 3) m and heading (n_agents,) rad of each agent's root."""
+
+    def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
+              turn_rad_s: float | np.ndarray | None) -> None:
+        """Desired walking speed (m/s; NaN: the style's pace; 0: stand) and turn rate (rad/s) of some agents."""
 
 
 class _Group:
@@ -151,6 +157,10 @@ class BodyAnimation:
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
+
+    def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
+              turn_rad_s: float | np.ndarray | None) -> None:
+        self.walk.steer(agents, speed_m_s, turn_rad_s)
 
     def pose(self, t_s: float, dt_s: float) -> tuple[np.ndarray, list[PAR]]:
         """Joint targets (n_agents, n_dofs) rad and the PARs completed this tick."""
@@ -305,6 +315,10 @@ class TimedAnimation:
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self._root
+
+    def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
+              turn_rad_s: float | np.ndarray | None) -> None:
+        raise AmbleError("this runtime animates no body (built with animate=False): there is no walk to steer")
 
     def start(self, par: PAR) -> None:
         self._running.append(par)
