@@ -23,7 +23,7 @@ from runtime.base.errors import AmbleError, InputError  # noqa: E402
 from runtime.output.progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
-BENCHMARKS = ("core", "bus", "sim")  # bench/bench_NAME.py
+BENCHMARKS = ("core", "walk", "bus", "sim")  # bench/bench_NAME.py
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -247,6 +247,9 @@ def _check_files(args: argparse.Namespace, given_paths: list[Path]) -> int:
             load_modulation(catalog, path)
         elif kind == "physiology":
             load_physiology(path)
+        elif kind == "walk":
+            from runtime.body.walk import load_walk
+            load_walk(path)
         elif kind == "agents":
             load_preset(path)
         elif kind == "observations":
@@ -257,7 +260,7 @@ def _check_files(args: argparse.Namespace, given_paths: list[Path]) -> int:
             load_script(path, catalog, n_agents=10**9)
         elif kind is None:
             raise InputError(f"{path}: not a config amble knows (expected a file in configs/agents, "
-                             "configs/observations or configs/scripts, or actions/modulation/physiology.yaml)")
+                             "configs/observations or configs/scripts, or actions/modulation/physiology/walk.yaml)")
         elif kind == "rigs":
             from drivers.dynamixel.rig import load_rig
             load_rig(path)
@@ -273,7 +276,7 @@ def _check_files(args: argparse.Namespace, given_paths: list[Path]) -> int:
 def _kind(path: Path) -> str | None:
     if not path.is_file():
         raise InputError(f"{path}: no such file")
-    if path.stem in ("actions", "modulation", "physiology"):
+    if path.stem in ("actions", "modulation", "physiology", "walk"):
         return path.stem
     parent = path.resolve().parent.name
     return parent if parent in ("agents", "observations", "scripts", "styles", "bodies", "rigs", "scenes") else None

@@ -173,6 +173,25 @@ def test_puppets_walk_in_one_world_with_little_stance_foot_slip() -> None:
     assert slip.mean_m_s < SLIP_M_S, backend.status()
 
 
+@pytest.mark.parametrize("slide_m_s", [0.0, 0.1])
+def test_the_slip_meter_measures_a_foot_made_to_slide(slide_m_s: float) -> None:
+    """A puppet standing straight whose base is carried along at a known speed: both feet slide with it."""
+    backend = SimBackend(scene="plain")
+    dt_s = 1 / 30
+    backend.open(DOFS, 1, dt_s)
+    try:
+        standing = np.zeros((1, len(DOFS)))
+        for k in range(90):
+            backend.set_root(np.array([[slide_m_s * k * dt_s, 0.0, SKELETON.standing_height_m]]), np.zeros(1))
+            backend.write(standing)
+            backend.advance(dt_s)
+        slip = backend.slip()
+    finally:
+        backend.close()
+    assert slip.stance_s > 1.0
+    assert slip.mean_m_s == pytest.approx(slide_m_s, abs=0.01)
+
+
 def test_sad_and_happy_pedestrians_move_differently_in_the_sim() -> None:
     """What a watcher sees, measured on the simulated bodies: the sad one walks slower, head and chest lowered."""
     measured = {}
