@@ -134,7 +134,7 @@ class Walk:
         self._sway_dofs = [self._d["pelvis_yaw"], self._d["pelvis_roll"]]
         self._sway_cols = [GAIT.index("pelvis_yaw_rad"), GAIT.index("pelvis_roll_rad")]
         self._posture_dofs = [self._d["neck_pitch"], self._d["head_pitch"]]  # in POSTURE order
-        self._upper_pitch_dofs = skeleton.dof_indices(skeleton.upper_spine, "pitch")
+        self._upper_pitch_col = STYLE_DOFS.index("upper_spine_pitch")
         # The style curves are evaluated for the 11 style DOFs (left side) and then the arm DOFs again
         # shifted by pi (the right side): columns [0, 11) and [11, 16) of one (n, 16) evaluation.
         n_style, n_arm = len(STYLE_DOFS), len(ARM_DOFS)
@@ -159,7 +159,7 @@ class Walk:
                         for j in (self._hips[0], self._knees[0], self._ankles[0], skeleton.lower_spine[0])}
         self._leg_dofs = [d for side in range(2) for j in (self._hips[side], self._knees[side], self._ankles[side])
                           for d in skeleton.joints[j].dofs]
-        self._leg_vmax = skeleton.max_velocity_rad_s[self._leg_dofs]
+        self._leg_vmax = skeleton.max_velocity_rad_s[self._leg_dofs[: len(self._leg_dofs) // 2]]  # one leg's
         # M R M with M = diag(1, -1, 1) for the right-leg half of a (2n, 3, 3) stack, as a sign mask.
         self._mirror_signs = np.ones((2 * n_agents, 3, 3))
         self._mirror_signs[n_agents:] = np.outer([1.0, -1.0, 1.0], [1.0, -1.0, 1.0])
@@ -291,9 +291,10 @@ class Walk:
         q = np.zeros((n, len(sk.dofs)))
         q[:, self._sway_dofs] = style.gait[:, self._sway_cols] * (self.sway * sine(np.pi * t))[:, None]
         curves = curve(style.both_sides, t, self._shift, self.swing)
-        q[:, self._style_dofs] = curves[:, self._style_cols] * self._style_scale
+        # The slouch and a breath add to the upper spine's pitch, which the upper joints share like the style's.
         breath = self.cfg.breath_rad * sine(2 * np.pi * (self.cfg.breath_hz * self.time_s + self._breath_phase))
-        q[:, self._upper_pitch_dofs] += ((self.posture_rad[:, 2] + breath) / len(self._upper_pitch_dofs))[:, None]
+        curves[:, self._upper_pitch_col] += self.posture_rad[:, 2] + breath
+        q[:, self._style_dofs] = curves[:, self._style_cols] * self._style_scale
         share = curves[:, self._lower_cols] / len(sk.lower_spine)  # each lower spine joint's part of the style
         # The pelvis's rotation in the heading frame and in the world (its yaw comes first, so the heading adds
         # to it) and, when the lower spine turns about the same axes (the default body), its style share: one call.
@@ -303,7 +304,6 @@ class Walk:
         rotations = rotation(sk.joints[0], angles)
         pelvis, world = rotations[:n], rotations[n: 2 * n]
         self._legs(q, pelvis, world)
-        self._adapt(q[:, self._leg_dofs])
         shared = rotations[2 * n:] if self._share_as_pelvis else rotation(sk.joints[sk.lower_spine[0]], share)
         self._counter_rotate(q, shared, pelvis)
         q[:, self._posture_dofs] = style.posture + self.posture_rad[:, :2]
@@ -312,11 +312,12 @@ class Walk:
     def _adapt(self, legs_rad: np.ndarray) -> None:
         """Where a leg joint moves faster than ``_PACE_MARGIN`` of its velocity limit, cap that agent's speed
         so it would not (joint speeds grow with walking speed); the cap lifts slowly once clear. The gait
-        then takes shorter, slower steps instead of a clamped joint sliding the foot. legs_rad: (n, leg DOFs)."""
+        then takes shorter, slower steps instead of a clamped joint sliding the foot. legs_rad: (2n, DOFs of one
+        leg), both legs stacked side-major as ``_legs`` solves them."""
         dt_s = self._dt_s
         if self._legs_before is not None and dt_s > 0:
             use = np.abs(legs_rad - self._legs_before) / (self._leg_vmax * dt_s)
-            worst = use.max(axis=1)
+            worst = use.max(axis=1).reshape(2, -1).max(axis=0)
             near = worst > _PACE_MARGIN
             relaxed = self.speed_cap_m_s * (1.0 + _PACE_RECOVERY_PER_S * dt_s)
             self.speed_cap_m_s = np.where(near, np.minimum(self.speed_cap_m_s, self.speed_m_s * _PACE_MARGIN
@@ -351,12 +352,16 @@ class Walk:
         goals = np.einsum("nji,snj->sni", world, ankles.transpose(1, 0, 2)).reshape(2 * n, 3)
         # Each foot points along its own yaw (kept while planted): relative to the heading, delta. In the
         # pelvis frame that direction is pelvis^T R_z(delta) e_x (world^T R_z(heading) = pelvis^T).
+        # Only a turning walker's feet differ from the heading, so only those rows pay for it.
         delta = wrap_angle(self.foot_yaw - self.heading_rad[:, None]).T.reshape(2 * n)  # side-major
-        dc, ds = cos_sin(delta)
-        turn = np.zeros((2 * n, 3, 3))
-        turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = dc, -ds, ds, dc, 1.0
-        pelvis_t = np.swapaxes(np.concatenate([pelvis, pelvis]), 1, 2)
-        toe = np.einsum("nij,nj->ni", pelvis_t[:, :, :2], np.stack([dc, ds], axis=1))
+        turned = np.flatnonzero(delta)
+        pelvis2 = np.concatenate([pelvis, pelvis])
+        toe = pelvis2[:, 0].copy()  # pelvis^T e_x: the heading in the pelvis frame
+        if turned.size:
+            dc, ds = cos_sin(delta[turned])
+            turn = np.zeros((turned.size, 3, 3))
+            turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = dc, -ds, ds, dc, 1.0
+            toe[turned] = pelvis2[turned, 0] * dc[:, None] + pelvis2[turned, 1] * ds[:, None]
         thigh, flex = two_bone(self._hip_offsets, goals, toe, self.thigh_m, self.shank_m, bend=-1.0)  # knees forward
         hip_q = joint_angles(hip, thigh * self._mirror_signs, *self._limits[self._hips[0]])
         knee_lo, knee_hi = self._limits[self._knees[0]]
@@ -368,7 +373,10 @@ class Walk:
         shank[:, :, 2] = thigh[:, :, 0] * ks + thigh[:, :, 2] * kc
         # The flat foot in the pelvis frame is pelvis^T R_z(delta), so the ankle's local rotation is
         # (pelvis @ shank)^T R_z(delta).
-        ankle_local = np.swapaxes((pelvis @ shank.reshape(2, n, 3, 3)).reshape(2 * n, 3, 3), 1, 2) @ turn
+        ankle_local = np.swapaxes((pelvis @ shank.reshape(2, n, 3, 3)).reshape(2 * n, 3, 3), 1, 2)
+        if turned.size:
+            ankle_local[turned] = ankle_local[turned] @ turn
         ankle_q = joint_angles(ankle, ankle_local * self._mirror_signs, *self._limits[self._ankles[0]])
         legs = np.concatenate([hip_q, knee_q[:, None], ankle_q], axis=1)  # (2n, leg DOFs), side-major
         q[:, self._leg_dofs] = legs.reshape(2, n, -1).transpose(1, 0, 2).reshape(n, -1)
+        self._adapt(legs)

@@ -32,7 +32,7 @@ class JointRecorder:
     def append(self, t_s: float, targets_rad: np.ndarray, measured_rad: np.ndarray | None,
                root_m: np.ndarray, heading_rad: np.ndarray) -> None:
         self._times.append(t_s)
-        self._root.append(np.array(root_m, dtype=np.float32))
+        self._root.append(np.array(root_m, dtype=float))  # float64: float32 steps 60 um 700 m out, a slip at 100 Hz
         self._heading.append(np.array(heading_rad, dtype=np.float32))
         self._targets.append(np.array(targets_rad, dtype=np.float32))
         if measured_rad is not None:
