@@ -1,18 +1,35 @@
-# make demo | make test | make bench — each creates .venv and installs the project when needed.
+# make demo | make test | make bench — each creates .venv and installs what it needs when missing.
+# demo and bench install amble alone; test also installs the test tools.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+BASE := $(VENV)/.installed-py311
+TOOLS := $(VENV)/.installed-py311-test
+
+# A .venv left behind by another Python (say 3.12) would fail the same way forever: make it anew.
+VENV_PY := $(shell [ -x $(BIN)/python ] && $(BIN)/python -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+ifneq ($(VENV_PY),)
+ifneq ($(VENV_PY),3.11)
+$(info make: $(VENV) was made with Python $(VENV_PY); amble needs Python 3.11, so $(VENV) is made anew)
+$(shell rm -rf $(VENV))
+endif
+endif
 
 .PHONY: demo test bench clean
 
-$(STAMP): pyproject.toml
+$(BASE): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { echo "make: amble needs Python 3.11;" \
+		"$(PYTHON) is $$($(PYTHON) -V 2>&1). Install python3.11, or run make PYTHON=/path/to/python3.11"; exit 2; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(BASE)
 
-demo: $(STAMP)
+$(TOOLS): $(BASE)
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(TOOLS)
+
+demo: $(BASE)
 	$(BIN)/amble run --scene sidewalk --agents 6 --agent happy,sad,neutral,worried,angry,speaker --seconds 20 \
 		--seed 1 --render out/sidewalk.mp4 --trace out/sidewalk.jsonl --joints out/sidewalk.npz \
 		--plot out/keyframes.png --bvh out/speaker.bvh --view-agent 5
@@ -20,10 +37,10 @@ demo: $(STAMP)
 	@echo "demo outputs: out/sidewalk.mp4 (video) out/keyframes.png out/timeline.png" \
 		"out/sidewalk.jsonl (trace) out/sidewalk.npz (joints) out/speaker.bvh"
 
-test: $(STAMP)
+test: $(TOOLS)
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP)
+bench: $(BASE)
 	$(BIN)/amble bench
 
 clean:

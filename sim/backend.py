@@ -47,18 +47,21 @@ _STANCE_FOOT_M = 0.03      # a foot this close to the ground (sole height) can b
 
 
 @contextlib.contextmanager
-def _quiet() -> Iterator[None]:
-    """Silence what C code writes to stdout (file descriptor 1) meanwhile."""
+def _quiet(fds: tuple[int, ...] = (1,)) -> Iterator[None]:
+    """Silence what C code writes to these file descriptors (default stdout) meanwhile."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = [os.dup(fd) for fd in fds]
     try:
         with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 1)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
         yield
     finally:
-        ctypes.CDLL(None).fflush(None)  # C's buffered stdout goes to /dev/null too, not out at exit
-        os.dup2(saved, 1)
-        os.close(saved)
+        ctypes.CDLL(None).fflush(None)  # C's buffered output goes to /dev/null too, not out at exit
+        for fd, copy in zip(fds, saved):
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,8 @@ class SimBackend:
 
     def _start(self, n_agents: int) -> None:
         """Connect, build the scene, load and configure the puppets (open's work, which close undoes)."""
-        import pybullet as pb
+        with _quiet((1, 2)):  # the first import prints pybullet's build date on stderr: not the user's business
+            import pybullet as pb
 
         self.client = pb.connect(pb.GUI if self.gui else pb.DIRECT)
         if self.client < 0:
