@@ -36,6 +36,7 @@ steering:
   cadence_range: [0.55, 1.35]  # times the style's cadence, at least and at most
   max_step_ratio: 1.3      # the longest step, times the style's step length
   stop_below_m_s: 0.03     # m/s; asked to go slower than this, the agent stops with both feet down
+  max_swing_ratio: 1.3     # the arm and pelvis swing grow with speed up to this many times the style's
   restyle_s: 0.8           # s; time constant with which a new style's cadence and step length take over
 
 # idle: what the upper body does whatever the gait, standing included.

@@ -55,6 +55,7 @@ class WalkConfig:
     max_step_ratio: float
     stop_below_m_s: float
     restyle_s: float
+    max_swing_ratio: float
     breath_hz: float
     breath_rad: float
 
@@ -65,7 +66,7 @@ def load_walk(path: str | Path | None = None) -> WalkConfig:
     root.mapping(allowed=("modulation", "posture_rad", "steering", "idle"))
     steer = root["steering"]
     steer.mapping(allowed=("acceleration_m_s2", "max_speed_m_s", "max_turn_rad_s", "cadence_exponent",
-                           "cadence_range", "max_step_ratio", "stop_below_m_s", "restyle_s"))
+                           "cadence_range", "max_step_ratio", "stop_below_m_s", "restyle_s", "max_swing_ratio"))
     lo, hi = steer["cadence_range"].numbers(2, 0.1, 3.0, "[at least, at most], each in 0.1..3")
     if lo > hi:
         raise steer["cadence_range"].error("[at least, at most] with at least <= at most")
@@ -77,7 +78,7 @@ def load_walk(path: str | Path | None = None) -> WalkConfig:
         steer["acceleration_m_s2"].number(0.0, 20.0, lo_open=True), steer["max_speed_m_s"].number(0.0, 10.0, lo_open=True),
         steer["max_turn_rad_s"].number(0.0, 10.0), steer["cadence_exponent"].number(0.0, 1.0),
         (lo, hi), steer["max_step_ratio"].number(1.0, 3.0), steer["stop_below_m_s"].number(0.0, 1.0),
-        steer["restyle_s"].number(0.0, 30.0, lo_open=True),
+        steer["restyle_s"].number(0.0, 30.0, lo_open=True), steer["max_swing_ratio"].number(0.0, 3.0),
         idle["breath_hz"].number(0.0, 2.0), idle["breath_rad"].number(0.0, 0.2))
 
 
@@ -110,7 +111,6 @@ class Walk:
         self.turn_rad_s = np.zeros(n_agents)
         self.speed_m_s = np.zeros(n_agents)
         self.standing = np.zeros(n_agents, dtype=bool)
-        self.step_m = np.zeros(n_agents)         # the current step length
         self.swing = np.ones(n_agents)           # style-curve amplitude: speed share x arm-swing factor
         self.sway = np.ones(n_agents)            # pelvis rotation amplitude: the speed share
         self.posture_rad = np.zeros((n_agents, len(POSTURE_OFFSETS)))  # the agent model's posture offsets
@@ -201,9 +201,8 @@ class Walk:
         step = np.minimum(speed / cadence, step0 * cfg.max_step_ratio)
         cadence = np.maximum(cadence, speed / (step0 * cfg.max_step_ratio))  # the longest step, then faster
         step = np.where(stopping & (speed < cfg.stop_below_m_s), 0.0, step)  # the last step closes the feet
-        self.step_m = step
-        self.swing = np.minimum(ratio, 1.3) * factors[:, 3]
-        self.sway = np.minimum(ratio, 1.3)
+        self.sway = np.minimum(ratio, cfg.max_swing_ratio)
+        self.swing = self.sway * factors[:, 3]
         # A standing agent starts stepping again when asked to move or to turn.
         self.standing &= stopping & (self.turn_rad_s == 0.0)
         moving = ~self.standing
