@@ -15,7 +15,7 @@ $(shell rm -rf $(VENV))
 endif
 endif
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench pictures clean
 
 $(BASE): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' || { echo "make: amble needs Python 3.11;" \
@@ -42,6 +42,13 @@ test: $(TOOLS)
 
 bench: $(BASE)
 	$(BIN)/amble bench
+
+# The README's pictures: the demo's key frames and timeline, a frame of its video at 10 s, the 10-minute walk.
+pictures: demo
+	cp out/keyframes.png out/timeline.png docs/
+	$(BIN)/python -c "import imageio.v3 as iio; fps = iio.immeta('out/sidewalk.mp4')['fps'];" \
+		"iio.imwrite('docs/sidewalk.png', iio.imread('out/sidewalk.mp4', index=int(10 * fps)))"
+	$(BIN)/python bench/bench_walk.py --png docs/walk_10min.png
 
 clean:
 	rm -rf $(VENV) out build dist
