@@ -10,11 +10,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import runtime.loop
 from runtime import build
 from runtime.behaviour.agent import COLUMN
 from runtime.behaviour.par import EventKind
+from runtime.loop import Runtime
+from runtime.output.trace import TraceWriter
 
 
 class FakeWallClock:
@@ -60,6 +63,46 @@ def test_realtime_overruns_are_counted_and_skipped(monkeypatch) -> None:
     assert stats.overruns > 0 and max(dts) > 1
     assert sum(dts) == 30 and rt.t_s == 3.0  # runtime time still ends where asked
     assert clock.now_s - 100.0 < 3.0 + 0.5  # and the wall clock did not run far past it
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_the_trace_reaches_the_disk_within_a_second_of_wall_time(monkeypatch, tmp_path: Path,
+                                                                  realtime: bool) -> None:
+    """Guards Runtime.run's periodic trace flush (the contract: flushed at least once a second).
+
+    One agent writes a few lines a minute, far less than the file's write buffer, so without
+    the loop's flush nothing but the header would be on disk until the run ends. Wall time is
+    the fake clock (each tick costs 0.1 s of it), so the check is deterministic: whenever the
+    loop hands control back (on_tick), every event of a tick that ended at least 1 s of wall
+    time ago must be a complete line in the file.
+    """
+    clock = FakeWallClock()
+    monkeypatch.setattr(runtime.loop, "time", clock)
+    rt = build("neutral", 1, seed=0, rate_hz=10.0, animate=False, backend=None)
+    path = tmp_path / "t.jsonl"
+    rt.trace = TraceWriter(path, rt.header(0, "none"), rt.behaviour.catalog.names)
+    written: list[tuple[float, int]] = []  # (wall time a tick ended, event lines written up to it)
+    original = rt.tick
+
+    def tick(steps: int = 1) -> list:
+        events = original(steps)
+        clock.now_s += 0.1
+        written.append((clock.now_s, (written[-1][1] if written else 0) + len(events)))
+        return events
+
+    checked = []
+
+    def on_tick(_: Runtime) -> None:
+        on_disk = path.read_bytes().count(b"\n") - 1  # complete event lines after the header
+        due = max((n for t, n in written if t <= clock.now_s - 1.0), default=0)
+        assert on_disk >= due, f"at {clock.now_s - 100:.1f} s of wall time {due} events are due, {on_disk} on disk"
+        checked.append(due)
+
+    rt.tick = tick  # type: ignore[method-assign]
+    rt.run(30.0, realtime=realtime, on_tick=on_tick)
+    rt.trace.close()
+    assert max(checked) >= 10  # events were due during the run, not only at its end
+    assert path.stat().st_size < 8192  # a tiny trace: only flushes, not a full write buffer, put it on disk
 
 
 def test_look_around_targets_come_from_the_environment() -> None:
