@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from scipy import stats
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -282,6 +283,8 @@ def test_report_table_and_timeline(amble, tmp_path: Path) -> None:
     overall = re.search(r"overall chi-square ([\d.]+) on (\d+) degrees of freedom, p = ([\d.]+)", out)
     assert overall, out
     assert int(overall.group(2)) == sum(1 for a in ACTIONS if summary["expected"][a] > 0)
+    chi2 = sum((sampled[a] - e) ** 2 / e for a, e in summary["expected"].items() if e > 0)
+    assert float(overall.group(1)) == pytest.approx(chi2, abs=0.006)  # the statistic itself, from the trace
     assert 0.0 <= float(overall.group(3)) <= 1.0
     assert "approximate" not in out
 
@@ -309,6 +312,41 @@ def test_report_of_a_killed_run(amble, tmp_path: Path) -> None:
     assert {a: n for a, (n, _) in rows.items()} == {a: sampled[a] for a in ACTIONS}
     assert sum(expected for _, expected in rows.values()) > 0
     assert png.read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_report_chi_square_on_known_counts(amble, tmp_path: Path) -> None:
+    """Guards the report's statistic, not only its degrees of freedom: on a hand-made trace with known
+    sampled counts o and expected counts e, each action's term is (o - e)**2 / e, its p-value the
+    chi-square(1) tail, and the overall statistic their sum on one degree of freedom per action
+    with e > 0. (Without the division by e the terms would be 100, 400, 9 and 0.)"""
+    known = {"touch_head": (60, 50.0), "touch_body": (180, 200.0), "scratch_head": (13, 10.0), "yawn": (40, 40.0)}
+    terms = {"touch_head": 2.0, "touch_body": 2.0, "scratch_head": 0.9, "yawn": 0.0}  # (o - e)**2 / e by hand
+    header = {"format": "amble-trace/1", "amble": "test", "seed": 0, "rate_hz": 10.0, "backend": "none",
+              "n_agents": 1, "presets": ["neutral"], "actions": ACTIONS, "illustrative": False,
+              "initial_rates_hz": {a: 0.0 for a in ACTIONS}}
+    events = [{"t": 0.1 * i, "agent": 0, "event": "sampled", "action": a, "queue": "subconscious",
+               "resources": [], "priority": 1.0, "par": i}
+              for i, a in enumerate(a for a, (o, _) in known.items() for _ in range(o))]
+    expected = {a: known[a][1] if a in known else 0.0 for a in ACTIONS}
+    summary = {"t": 100.0, "event": "summary", "expected": expected, "ticks": 1000, "overruns": 0}
+    trace = tmp_path / "known.jsonl"
+    trace.write_text("".join(json.dumps(r) + "\n" for r in [header, *events, summary]), encoding="utf-8")
+    out = ok(amble("report", trace)).stdout
+
+    lines = out.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.split()[:1] == ["action"])
+    p_column = lines[head].split().index("p")
+    for line in lines[head + 1:head + 1 + len(ACTIONS)]:
+        cells = line.split()
+        if cells[0] in terms:
+            assert float(cells[p_column]) == pytest.approx(stats.chi2.sf(terms[cells[0]], 1), abs=5e-4), line
+        else:
+            assert cells[p_column] == "-", line  # nothing expected: no test
+    overall = re.search(r"overall chi-square ([\d.]+) on (\d+) degrees of freedom, p = ([\d.]+)", out)
+    assert overall, out
+    assert float(overall.group(1)) == pytest.approx(4.9, abs=5e-3)
+    assert int(overall.group(2)) == 4
+    assert float(overall.group(3)) == pytest.approx(stats.chi2.sf(4.9, 4), abs=5e-4)  # 0.298
 
 
 @pytest.mark.parametrize("command", ["check", "report"])
