@@ -18,6 +18,7 @@ from helpers import count_events
 
 from runtime import build
 from runtime.base import config
+from runtime.behaviour.agent import COLUMN, PARAMETERS
 from runtime.behaviour.catalog import load_catalog
 
 ALPHA = 1e-3  # significance of every test in this file
@@ -95,6 +96,48 @@ def _more(preset: str, than: str, actions: list[str]) -> tuple[int, int, float]:
 def test_modulation_direction(preset: str, than: str, actions: list[str]) -> None:
     x, y, p = _more(preset, than, actions)
     assert p < ALPHA, f"{preset}: {x} vs {than}: {y} events of {actions}"
+
+
+@pytest.mark.parametrize("parameter", PARAMETERS)
+def test_each_configured_weight_multiplies_its_rate_by_e_to_the_w(parameter: str) -> None:
+    """Guards the direction and size of every weight in configs/modulation.yaml (read here as plain YAML,
+    not through the loader): agents with ``parameter`` = 1 and agents with 0 (everything else 0, the
+    same base rates) have rates in the ratio e**w for each action (w = 0 where the config names none),
+    and their sampled counts agree. The sampler is driven directly with frozen parameters, so that
+    physiology does not drift (scratching would clear the itch).
+
+    Given the total n = x + y of the two groups' counts of an action (rare per tick, so Poisson),
+    x ~ Binomial(n, q) with q = p1 / (p1 + p0), p = 1 - exp(-rate dt) per agent and tick. Per action:
+    a two-sided test that q is the configured one, and for w != 0 a one-sided test of the direction,
+    each at ALPHA / n_actions. 1000 agents per group for 60 s: >= 300 events per action, so even the
+    smallest weight (0.3) is > 6 standard errors from its flip.
+    """
+    weights = yaml.safe_load((config.config_root() / "modulation.yaml").read_text())["weights"]
+    n, dt_s = 1000, 0.1
+    rt = build("neutral", 2 * n, seed=13, individual=False, animate=False, backend=None)
+    names = rt.behaviour.catalog.names
+    w = np.array([weights.get(a, {}).get(parameter, 0.0) for a in names])
+    params = np.zeros((2 * n, len(PARAMETERS)))
+    params[:n, COLUMN[parameter]] = 1.0
+    rates = rt.behaviour.rates_hz(params)
+    np.testing.assert_allclose(rates[:n] / rates[n:], np.tile(np.exp(w), (n, 1)), rtol=1e-12)
+
+    rng = np.random.default_rng(17)
+    counts = np.zeros((2, len(names)), dtype=np.int64)  # (with, without) x actions
+    right, handedness = np.ones(2 * n, dtype=bool), np.full(2 * n, 0.8)
+    for k in range(600):
+        for par in rt.behaviour.sampler.sample(rates, dt_s, k * dt_s, rng, right, handedness):
+            counts[int(par.agent >= n), par.action] += 1
+    base_hz = rt.behaviour.base_rates_hz[0]  # every parameter 0: the rate is the base rate
+    p1, p0 = -np.expm1(-base_hz * np.exp(w) * dt_s), -np.expm1(-base_hz * dt_s)  # from the config's w
+    for a, name in enumerate(names):
+        x, y, q = int(counts[0, a]), int(counts[1, a]), float(p1[a] / (p1[a] + p0[a]))
+        assert x + y >= 300, (name, x, y)
+        fit = stats.binomtest(x, x + y, q).pvalue
+        assert fit > ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; expected ratio e**{w[a]} (p = {fit:.2g})"
+        if w[a] != 0:
+            direction = stats.binomtest(x, x + y, 0.5, alternative="greater" if w[a] > 0 else "less").pvalue
+            assert direction < ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; weight {w[a]}"
 
 
 def test_individual_rates_follow_the_fitted_dispersion() -> None:
