@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -170,6 +173,27 @@ def test_waiting_request_is_not_starved_by_a_stream_of_newcomers() -> None:
                 ex.finish(p, t)
     assert scratch.granted == Resource.LEFT_ARM | Resource.HEAD
     assert scratch.started_s <= 4.5  # left arm free at 3 s, the head within one look-around after
+
+
+@pytest.mark.parametrize("rate_hz, queued_tick, patience_s", [(10.0, 0, 1.5), (30.0, 7, 2.0), (100.0, 13, 0.25)])
+def test_a_waiting_par_is_given_up_on_the_tick_its_patience_expires(rate_hz: float, queued_tick: int,
+                                                                    patience_s: float) -> None:
+    """Guards the give-up time (§4.1): a PAR that cannot start (its only resource, the head, is held)
+    is still pending on every tick before queued + patience and given up on the first tick at or after
+    it, ticking as the loop does (tick k at k * period). No later, not even by a fraction of a tick."""
+    period_s = 1.0 / rate_hz
+    ex = ActionExecution(1)
+    ex.submit(par(0, "look_around", 0.0, duration_s=1e9))  # holds the head throughout
+    ex.step(0.0)
+    waiting = par(0, "look_down", queued_tick * period_s, patience_s=patience_s)
+    deadline_s = waiting.queued_s + patience_s
+    due_tick = next(k for k in itertools.count(queued_tick) if k * period_s >= deadline_s)
+    ex.submit(waiting)
+    for k in range(queued_tick, due_tick):
+        assert ex.step(k * period_s) == [] and waiting in ex.pending[0], f"given up early, at tick {k}"
+    events = ex.step(due_tick * period_s)
+    assert [(e.kind, e.par) for e in events] == [(EventKind.GAVE_UP, waiting)], f"not given up at tick {due_tick}"
+    assert events[0].t_s == due_tick * period_s and ex.pending[0] == []
 
 
 def test_disabled_resources_are_not_granted() -> None:
