@@ -196,6 +196,29 @@ def test_a_waiting_par_is_given_up_on_the_tick_its_patience_expires(rate_hz: flo
     assert events[0].t_s == due_tick * period_s and ex.pending[0] == []
 
 
+def test_a_waiting_par_reserves_the_free_resources_it_could_use() -> None:
+    """Guards the reservation (§4.1): a yawn (priority 1.5) needs the head and an arm; both arms are
+    held, so it waits, and it reserves the free head. A look_around (priority 1.0) that needs only
+    the head, queued behind it, must not take the head meanwhile, however long the yawn waits;
+    when an arm frees, the yawn gets head and arm at once and the look_around keeps waiting."""
+    ex = ActionExecution(1)
+    left = par(0, "touch_body", 0.0, hand=Resource.LEFT_ARM, duration_s=1e9)
+    ex.submit(left)
+    ex.submit(par(0, "touch_body", 0.0, hand=Resource.RIGHT_ARM, duration_s=1e9))
+    assert {e.kind for e in ex.step(0.0)} == {EventKind.STARTED} and ex.free[0] & Resource.HEAD
+    yawn = par(0, "yawn", 0.1, patience_s=1e9)
+    ex.submit(yawn)
+    assert ex.step(0.1) == []
+    look = par(0, "look_around", 0.5, patience_s=1e9)
+    assert look.priority < yawn.priority
+    ex.submit(look)
+    for k in range(5, 31):
+        assert ex.step(k * DT_S) == [], f"at {k * DT_S:.1f} s the look_around took the head the yawn waits for"
+    ex.finish(left, 3.0)
+    assert [(e.kind, e.par) for e in ex.step(3.0)] == [(EventKind.STARTED, yawn)]
+    assert yawn.granted == Resource.HEAD | Resource.LEFT_ARM and look in ex.pending[0]
+
+
 def test_disabled_resources_are_not_granted() -> None:
     ex = ActionExecution(1)
     ex.disable(0, Resource.HEAD)
