@@ -20,6 +20,7 @@ from runtime import build
 from runtime.base import config
 from runtime.behaviour.agent import COLUMN, PARAMETERS
 from runtime.behaviour.catalog import load_catalog
+from runtime.behaviour.distribution import load_distribution
 
 ALPHA = 1e-3  # significance of every test in this file
 
@@ -138,6 +139,30 @@ def test_each_configured_weight_multiplies_its_rate_by_e_to_the_w(parameter: str
         if w[a] != 0:
             direction = stats.binomtest(x, x + y, 0.5, alternative="greater" if w[a] > 0 else "less").pvalue
             assert direction < ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; weight {w[a]}"
+
+
+def test_drawn_durations_have_the_configured_mean() -> None:
+    """Guards the lognormal's -sigma**2/2 (Distribution.durations): without it every duration is
+    e**(sigma**2/2) too long, 2.6 % (yawn) to 8.0 % (look_down) here. 100 000 draws per action, mixed
+    in one call as the sampler makes them; by the CLT the sample mean is within z * sd / sqrt(n) of
+    the mean in configs/observations/default.yaml (read as plain YAML), z for ALPHA two-sided over the
+    actions. The bias is >= 35 of those standard errors."""
+    observed = yaml.safe_load((config.config_root() / "observations" / "default.yaml").read_text())
+    catalog = load_catalog()
+    default = observed["default_duration_s"]
+    spec = [observed.get("durations_s", {}).get(a, default) for a in catalog.names]
+    mean_s, sd_s = np.array([d["mean"] for d in spec]), np.array([d["sd"] for d in spec])
+    n = 100_000
+    rng = np.random.default_rng(23)
+    actions = rng.permutation(np.repeat(np.arange(len(catalog)), n))
+    durations_s = load_distribution("default", catalog).durations(actions, rng)
+    assert durations_s.shape == actions.shape and np.all(durations_s > 0)
+    z = stats.norm.isf(ALPHA / 2 / len(catalog))
+    for a, name in enumerate(catalog.names):
+        sample = durations_s[actions == a]
+        bound_s = z * sd_s[a] / np.sqrt(n)
+        assert abs(sample.mean() - mean_s[a]) < bound_s, \
+            f"{name}: mean duration {sample.mean():.4f} s, configured {mean_s[a]} s (+- {bound_s:.4f} s)"
 
 
 def test_individual_rates_follow_the_fitted_dispersion() -> None:
