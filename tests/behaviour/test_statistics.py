@@ -21,6 +21,7 @@ from runtime.base import config
 from runtime.behaviour.agent import COLUMN, PARAMETERS
 from runtime.behaviour.catalog import load_catalog
 from runtime.behaviour.distribution import load_distribution
+from runtime.behaviour.stochastic import StochasticBehavior
 
 ALPHA = 1e-3  # significance of every test in this file
 
@@ -163,6 +164,34 @@ def test_drawn_durations_have_the_configured_mean() -> None:
         bound_s = z * sd_s[a] / np.sqrt(n)
         assert abs(sample.mean() - mean_s[a]) < bound_s, \
             f"{name}: mean duration {sample.mean():.4f} s, configured {mean_s[a]} s (+- {bound_s:.4f} s)"
+
+
+def test_firing_probability_per_tick_is_one_minus_exp_of_rate_times_dt() -> None:
+    """Guards p = 1 - exp(-rate dt) in StochasticBehavior.sample at rates where it differs from rate * dt
+    (at the shipped rates, ~0.05/s, the two agree to 0.1 %): at 10 Hz a 5/s action fires in 39.3 % of
+    ticks, not 50 %. Each agent and action is one Bernoulli trial per tick; per action a two-sided
+    binomial test of the firing count against 1 - exp(-rate dt) at ALPHA / n_actions. 1000 agents x
+    30 ticks = 30 000 trials per action: at 5/s the error of rate * dt is > 35 standard errors."""
+    catalog = load_catalog()
+    sampler = StochasticBehavior(catalog, load_distribution("default", catalog))
+    rates_hz = np.array([0.2, 0.5, 1.0, 2.0, 5.0, 5.0, 10.0, 20.0, 40.0])  # one per action, events/s
+    assert rates_hz.size == len(catalog)
+    n_agents, n_ticks, dt_s = 1000, 30, 0.1
+    rates = np.tile(rates_hz, (n_agents, 1))
+    p = 1.0 - np.exp(-rates_hz * dt_s)  # 0.0198 ... 0.393 (5/s) ... 0.982
+    rng = np.random.default_rng(29)
+    fired = np.zeros(len(catalog), dtype=np.int64)
+    right, handedness = np.ones(n_agents, dtype=bool), np.full(n_agents, 0.8)
+    for k in range(n_ticks):
+        for par in sampler.sample(rates, dt_s, k * dt_s, rng, right, handedness):
+            fired[par.action] += 1
+    trials = n_agents * n_ticks
+    np.testing.assert_allclose(sampler.expected, trials * p, rtol=1e-9)  # what amble report tests against
+    for a, name in enumerate(catalog.names):
+        test = stats.binomtest(int(fired[a]), trials, float(p[a]))
+        assert test.pvalue > ALPHA / len(catalog), \
+            f"{name} at {rates_hz[a]}/s, {1 / dt_s:g} Hz: fired in {fired[a] / trials:.4f} of ticks, " \
+            f"expected 1 - exp(-rate dt) = {p[a]:.4f} (p = {test.pvalue:.2g})"
 
 
 def test_individual_rates_follow_the_fitted_dispersion() -> None:
