@@ -193,19 +193,32 @@ def test_the_slip_meter_measures_a_foot_made_to_slide(slide_m_s: float) -> None:
 
 
 def test_sad_and_happy_pedestrians_move_differently_in_the_sim() -> None:
-    """What a watcher sees, measured on the simulated bodies: the sad one walks slower, head and chest lowered."""
+    """What a watcher sees, measured on the simulated bodies: the sad one walks slower, head and chest lowered.
+
+    Distance walked is measured in pybullet, from the puppet's soles (``feet_m``: the ankle links' world
+    poses), not read back from the root the walk commanded (``roots_m`` is that command): a sim that left
+    the puppets standing while reporting the commanded root would pass a root-based test. The midpoint of
+    the two soles stays within half a step (< 0.4 m) of the pelvis, so it must also agree with the
+    commanded distance that closely."""
     measured = {}
     for preset in ("sad", "happy"):
         backend = SimBackend()
         rt = build(preset, 1, seed=2, backend=backend).open()
         try:
+            start_m = backend.feet_m()[0].mean(axis=0)  # (3,) between the soles, standing at rest
+            commanded_start_m = rt.animation.root()[0][0].copy()
             for _ in range(60):
                 rt.tick()
+            walked_m = float(np.linalg.norm((backend.feet_m()[0].mean(axis=0) - start_m)[:2]))
+            commanded_m = float(np.linalg.norm((rt.animation.root()[0][0] - commanded_start_m)[:2]))
+            assert abs(walked_m - commanded_m) < 0.4, \
+                f"{preset}: the feet went {walked_m:.2f} m, the walk commanded {commanded_m:.2f} m"
             q = backend.read().position_rad[0]
-            measured[preset] = (backend.roots_m()[0, 0], q[SKELETON.dof("neck_pitch")] + q[SKELETON.dof("head_pitch")])
+            measured[preset] = (walked_m, q[SKELETON.dof("neck_pitch")] + q[SKELETON.dof("head_pitch")])
         finally:
             backend.close()
-    assert measured["sad"][0] < 0.75 * measured["happy"][0]        # distance walked in 2 s
+    assert measured["happy"][0] > 1.0                                # distance walked in 2 s, m
+    assert measured["sad"][0] < 0.75 * measured["happy"][0]
     assert measured["sad"][1] > measured["happy"][1] + 0.2           # head bowed, rad
 
 
