@@ -136,7 +136,8 @@ def test_each_configured_weight_multiplies_its_rate_by_e_to_the_w(parameter: str
         x, y, q = int(counts[0, a]), int(counts[1, a]), float(p1[a] / (p1[a] + p0[a]))
         assert x + y >= 300, (name, x, y)
         fit = stats.binomtest(x, x + y, q).pvalue
-        assert fit > ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; expected ratio e**{w[a]} (p = {fit:.2g})"
+        assert fit > ALPHA / len(names), \
+            f"{name}: {parameter} = 1: {x}, = 0: {y}; expected ratio e**{w[a]} (p = {fit:.2g})"
         if w[a] != 0:
             direction = stats.binomtest(x, x + y, 0.5, alternative="greater" if w[a] > 0 else "less").pvalue
             assert direction < ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; weight {w[a]}"
