@@ -18,7 +18,10 @@ from helpers import count_events
 
 from runtime import build
 from runtime.base import config
+from runtime.behaviour.agent import COLUMN, PARAMETERS
 from runtime.behaviour.catalog import load_catalog
+from runtime.behaviour.distribution import load_distribution
+from runtime.behaviour.stochastic import StochasticBehavior
 
 ALPHA = 1e-3  # significance of every test in this file
 
@@ -95,6 +98,101 @@ def _more(preset: str, than: str, actions: list[str]) -> tuple[int, int, float]:
 def test_modulation_direction(preset: str, than: str, actions: list[str]) -> None:
     x, y, p = _more(preset, than, actions)
     assert p < ALPHA, f"{preset}: {x} vs {than}: {y} events of {actions}"
+
+
+@pytest.mark.parametrize("parameter", PARAMETERS)
+def test_each_configured_weight_multiplies_its_rate_by_e_to_the_w(parameter: str) -> None:
+    """Guards the direction and size of every weight in configs/modulation.yaml (read here as plain YAML,
+    not through the loader): agents with ``parameter`` = 1 and agents with 0 (everything else 0, the
+    same base rates) have rates in the ratio e**w for each action (w = 0 where the config names none),
+    and their sampled counts agree. The sampler is driven directly with frozen parameters, so that
+    physiology does not drift (scratching would clear the itch).
+
+    Given the total n = x + y of the two groups' counts of an action (rare per tick, so Poisson),
+    x ~ Binomial(n, q) with q = p1 / (p1 + p0), p = 1 - exp(-rate dt) per agent and tick. Per action:
+    a two-sided test that q is the configured one, and for w != 0 a one-sided test of the direction,
+    each at ALPHA / n_actions. 1000 agents per group for 60 s: >= 300 events per action, so even the
+    smallest weight (0.3) is > 6 standard errors from its flip.
+    """
+    weights = yaml.safe_load((config.config_root() / "modulation.yaml").read_text())["weights"]
+    n, dt_s = 1000, 0.1
+    rt = build("neutral", 2 * n, seed=13, individual=False, animate=False, backend=None)
+    names = rt.behaviour.catalog.names
+    w = np.array([weights.get(a, {}).get(parameter, 0.0) for a in names])
+    params = np.zeros((2 * n, len(PARAMETERS)))
+    params[:n, COLUMN[parameter]] = 1.0
+    rates = rt.behaviour.rates_hz(params)
+    np.testing.assert_allclose(rates[:n] / rates[n:], np.tile(np.exp(w), (n, 1)), rtol=1e-12)
+
+    rng = np.random.default_rng(17)
+    counts = np.zeros((2, len(names)), dtype=np.int64)  # (with, without) x actions
+    right, handedness = np.ones(2 * n, dtype=bool), np.full(2 * n, 0.8)
+    for k in range(600):
+        for par in rt.behaviour.sampler.sample(rates, dt_s, k * dt_s, rng, right, handedness):
+            counts[int(par.agent >= n), par.action] += 1
+    base_hz = rt.behaviour.base_rates_hz[0]  # every parameter 0: the rate is the base rate
+    p1, p0 = -np.expm1(-base_hz * np.exp(w) * dt_s), -np.expm1(-base_hz * dt_s)  # from the config's w
+    for a, name in enumerate(names):
+        x, y, q = int(counts[0, a]), int(counts[1, a]), float(p1[a] / (p1[a] + p0[a]))
+        assert x + y >= 300, (name, x, y)
+        fit = stats.binomtest(x, x + y, q).pvalue
+        assert fit > ALPHA / len(names), \
+            f"{name}: {parameter} = 1: {x}, = 0: {y}; expected ratio e**{w[a]} (p = {fit:.2g})"
+        if w[a] != 0:
+            direction = stats.binomtest(x, x + y, 0.5, alternative="greater" if w[a] > 0 else "less").pvalue
+            assert direction < ALPHA / len(names), f"{name}: {parameter} = 1: {x}, = 0: {y}; weight {w[a]}"
+
+
+def test_drawn_durations_have_the_configured_mean() -> None:
+    """Guards the lognormal's -sigma**2/2 (Distribution.durations): without it every duration is
+    e**(sigma**2/2) too long, 2.6 % (yawn) to 8.0 % (look_down) here. 100 000 draws per action, mixed
+    in one call as the sampler makes them; by the CLT the sample mean is within z * sd / sqrt(n) of
+    the mean in configs/observations/default.yaml (read as plain YAML), z for ALPHA two-sided over the
+    actions. The bias is >= 35 of those standard errors."""
+    observed = yaml.safe_load((config.config_root() / "observations" / "default.yaml").read_text())
+    catalog = load_catalog()
+    default = observed["default_duration_s"]
+    spec = [observed.get("durations_s", {}).get(a, default) for a in catalog.names]
+    mean_s, sd_s = np.array([d["mean"] for d in spec]), np.array([d["sd"] for d in spec])
+    n = 100_000
+    rng = np.random.default_rng(23)
+    actions = rng.permutation(np.repeat(np.arange(len(catalog)), n))
+    durations_s = load_distribution("default", catalog).durations(actions, rng)
+    assert durations_s.shape == actions.shape and np.all(durations_s > 0)
+    z = stats.norm.isf(ALPHA / 2 / len(catalog))
+    for a, name in enumerate(catalog.names):
+        sample = durations_s[actions == a]
+        bound_s = z * sd_s[a] / np.sqrt(n)
+        assert abs(sample.mean() - mean_s[a]) < bound_s, \
+            f"{name}: mean duration {sample.mean():.4f} s, configured {mean_s[a]} s (+- {bound_s:.4f} s)"
+
+
+def test_firing_probability_per_tick_is_one_minus_exp_of_rate_times_dt() -> None:
+    """Guards p = 1 - exp(-rate dt) in StochasticBehavior.sample at rates where it differs from rate * dt
+    (at the shipped rates, ~0.05/s, the two agree to 0.1 %): at 10 Hz a 5/s action fires in 39.3 % of
+    ticks, not 50 %. Each agent and action is one Bernoulli trial per tick; per action a two-sided
+    binomial test of the firing count against 1 - exp(-rate dt) at ALPHA / n_actions. 1000 agents x
+    30 ticks = 30 000 trials per action: at 5/s the error of rate * dt is > 35 standard errors."""
+    catalog = load_catalog()
+    sampler = StochasticBehavior(catalog, load_distribution("default", catalog))
+    rates_hz = np.array([0.2, 0.5, 1.0, 2.0, 5.0, 5.0, 10.0, 20.0, 40.0])  # one per action, events/s
+    assert rates_hz.size == len(catalog)
+    n_agents, n_ticks, dt_s = 1000, 30, 0.1
+    rates = np.tile(rates_hz, (n_agents, 1))
+    p = 1.0 - np.exp(-rates_hz * dt_s)  # 0.0198 ... 0.393 (5/s) ... 0.982
+    rng = np.random.default_rng(29)
+    fired = np.zeros(len(catalog), dtype=np.int64)
+    right, handedness = np.ones(n_agents, dtype=bool), np.full(n_agents, 0.8)
+    for k in range(n_ticks):
+        for par in sampler.sample(rates, dt_s, k * dt_s, rng, right, handedness):
+            fired[par.action] += 1
+    trials = n_agents * n_ticks
+    np.testing.assert_allclose(sampler.expected, trials * p, rtol=1e-9)  # what amble report tests against
+    for a, name in enumerate(catalog.names):
+        test = stats.binomtest(int(fired[a]), trials, float(p[a]))
+        assert test.pvalue > ALPHA / len(catalog), \
+            f"{name} at {rates_hz[a]}/s, {1 / dt_s:g} Hz: fired in {fired[a] / trials:.4f} of ticks, " \
+            f"expected 1 - exp(-rate dt) = {p[a]:.4f} (p = {test.pvalue:.2g})"
 
 
 def test_individual_rates_follow_the_fitted_dispersion() -> None:
