@@ -30,7 +30,8 @@ defaults:
   handedness_weight: 1.0
 
 animation:
-  transition_s: 0.45     # s; a joint's weight ramps from walking to the action (and back) over this
+  transition_s: 0.45     # s; when a joint changes owner (walk, action, another action) it blends from the
+                         # pose it had to the new owner's over this (§4.2: never back through the walk)
 
 planned:
   priority_bonus: 10.0   # planned requests also always go before subconscious ones

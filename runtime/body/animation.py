@@ -4,11 +4,13 @@ Each tick: blend every agent's walking style from its emotions, advance the gait
 pose the walk; then, for the running actions, pose what they own: the head (a held
 pose, or look-at glances), the upper torso (a turn), an arm (hand goals relative to a
 body segment, re-evaluated every tick, solved by IK and interpolated in joint space
-between keys). Per joint, a weight ramps from the walking pose to the action's over the
-transition time and back before the action completes: whatever pose the body is in,
-never through a neutral pose. Targets are clipped to the joint limits and to what the
-velocity limits allow in one tick. Completed actions are reported so action
-execution can free their resources.
+between keys). The nominal target is the walk with every owned joint replaced by its
+owner's pose; where a joint's owner changes, ``blend.CrossFade`` fades it from the pose
+it had to the new owner's over the transition time: action to action directly, never
+back through the walk or a neutral pose. Targets are clipped to the joint limits and to
+what the velocity limits allow in one tick. Completed actions are reported so action
+execution can free their resources (their joints then fade back to the walk, or on to
+the next action that takes them).
 
 The loop hands every started PAR to ``start`` and calls ``pose`` once a tick.
 """
@@ -19,6 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .blend import CrossFade, smoothstep
 from .joints import JointSpec
 
 from runtime.behaviour.agent import EMOTION_COLUMNS, AgentModel
@@ -51,16 +54,20 @@ class _Group:
 
     def __init__(self) -> None:
         self.members: list[PAR] = []
+        self.ids = np.zeros(0, dtype=int)      # each member's PAR id: the owner of the joints it poses
         self.agents = np.zeros(0, dtype=int)
         self.start_s = np.zeros(0)
         self.duration_s = np.zeros(0)
         self.sides = np.zeros(0, dtype="<U1")  # the arm the scheduler granted: "l", "r" ("" without one)
         self.glances = np.zeros(0, dtype=int)  # each member's number of look points
         self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3) world points to look at, zero-padded
+        self.transition_s = np.zeros(0)        # s, each member's blend in and out
 
-    def add(self, par: PAR, side: str, look_m: np.ndarray) -> None:
+    def add(self, par: PAR, side: str, look_m: np.ndarray, transition_s: float) -> None:
         """look_m: (n_glances, 3), or (0, 3) for an action that does not look around."""
         self.members.append(par)
+        self.ids = np.append(self.ids, par.id)
+        self.transition_s = np.append(self.transition_s, transition_s)
         self.sides = np.append(self.sides, side)
         self.glances = np.append(self.glances, len(look_m))
         width = max(self.look_m.shape[1], len(look_m))
@@ -79,14 +86,10 @@ class _Group:
         finished = [self.members[i] for i in np.flatnonzero(done)]
         keep = ~done
         self.members = [self.members[i] for i in np.flatnonzero(keep)]
-        self.agents, self.start_s, self.duration_s = self.agents[keep], self.start_s[keep], self.duration_s[keep]
+        self.ids, self.agents, self.start_s = self.ids[keep], self.agents[keep], self.start_s[keep]
+        self.duration_s, self.transition_s = self.duration_s[keep], self.transition_s[keep]
         self.sides, self.glances, self.look_m = self.sides[keep], self.glances[keep], self.look_m[keep]
         return finished
-
-
-def _ramp(x: np.ndarray) -> np.ndarray:
-    x = np.minimum(np.maximum(x, 0.0), 1.0)
-    return x * x * (3 - 2 * x)
 
 
 class BodyAnimation:
@@ -100,6 +103,7 @@ class BodyAnimation:
         self.walk = Walk(skeleton, agents.n, start_m, heading_rad)
         self.running = [_Group() for _ in catalog.actions]  # per action
         self.previous: np.ndarray | None = None
+        self._fade = CrossFade(agents.n, len(self.joints), motions.transition_s)
         self._emotions = np.full((agents.n, len(EMOTION_COLUMNS)), np.nan)  # those self._style was blended for
         self._style = styles
         j = skeleton.joint
@@ -146,7 +150,7 @@ class BodyAnimation:
             drawn = eye + look.distance_m * np.column_stack(
                 [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
             points = np.vstack([np.array(known).reshape(-1, 3), drawn])
-        self.running[par.action].add(par, side, points)
+        self.running[par.action].add(par, side, points, self.motions.transition_s)
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
@@ -158,55 +162,48 @@ class BodyAnimation:
             self._style, self._emotions = self.styles.blend(self.agents.style_weights()), emotions
         style = self._style
         self.walk.advance(dt_s, style)
-        q_walk = self.walk.pose(style)
-        q_act = q_walk.copy()
-        weight = np.zeros_like(q_walk)
+        q = self.walk.pose(style)  # becomes the nominal target: the walk, owned joints replaced by their owner's
+        previous = self.previous if self.previous is not None else q.copy()  # the first tick starts from the walk
+        self._fade.begin()
         completed = []
         framed = []  # (action index, group) needing body frames: look-at and hand goals
         frames: set[int] = set()  # the joints whose frames they need
-        active = False
         for a, group in enumerate(self.running):
             if not group.members:
                 continue
             completed += group.pop_done(t_s)
             if not group.members:
                 continue
-            active = True
             motion = self.motions.by_action[a]
-            agents, duration = group.agents, group.duration_s
-            tau = t_s - group.start_s
-            ramp_s = np.minimum(self.motions.transition_s, duration / 2)
-            w = _ramp(np.minimum(tau, duration - tau) / ramp_s)  # up, hold at 1, down before the end
+            agents = group.agents
             if motion.head_rad is not None:
                 pitch, yaw = motion.head_rad
-                self._set_head(q_act, agents, pitch, yaw)
-                weight[agents[:, None], self._head_dofs] = w[:, None]
+                self._set_head(q, agents, pitch, yaw)
+                self._fade.claim(agents, self._head_dofs, group.ids, group.transition_s)
             if motion.torso_yaw_rad is not None:
                 turn = np.where(group.sides == "r", 1.0, -1.0) * motion.torso_yaw_rad
-                q_act[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
-                weight[agents[:, None], self._torso_dofs] = w[:, None]
+                q[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
+                self._fade.claim(agents, self._torso_dofs, group.ids, group.transition_s)
             if motion.look is not None or motion.hand is not None:
-                framed.append((a, motion, group, agents, w, tau, duration))
+                framed.append((a, motion, group))
                 frames.update(*(self._frames[a, side] for side in set(group.sides.tolist())))
         if framed:
-            need = framed[0][3] if len(framed) == 1 else np.unique(np.concatenate([f[3] for f in framed]))
-            q_mix = q_walk[need] + weight[need] * (q_act[need] - q_walk[need])
-            rot, pos = self.sk.fk(q_mix, self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
+            # Hand goals and gaze are solved on the nominal pose: an action aims where the segments will be
+            # once blended in; the fade carries the body there.
+            need = framed[0][2].agents if len(framed) == 1 else \
+                np.unique(np.concatenate([g.agents for _, _, g in framed]))
+            rot, pos = self.sk.fk(q[need], self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
             row = np.full(self.agents.n, -1)
             row[need] = np.arange(len(need))
-            for a, motion, group, agents, w, tau, duration in framed:
-                r = row[agents]  # rows of this group's agents in rot and pos
+            for a, motion, group in framed:
+                r = row[group.agents]  # rows of this group's agents in rot and pos
+                tau = t_s - group.start_s
                 if motion.look is not None:
-                    self._look(q_act, group, agents, tau, duration, rot, pos, r)
-                    weight[agents[:, None], self._head_dofs] = w[:, None]
+                    self._look(q, group, tau, rot, pos, r)
+                    self._fade.claim(group.agents, self._head_dofs, group.ids, group.transition_s)
                 if motion.hand is not None:
-                    self._hand(a, motion, q_act, weight, group.sides, agents, w, tau, rot, pos, r)
-        if active:
-            q = q_act - q_walk  # q_walk + weight * (q_act - q_walk), in place
-            q *= weight
-            q += q_walk
-        else:
-            q = q_walk
+                    self._hand(a, motion, q, group, tau, rot, pos, r)
+        self._fade.apply(q, previous, t_s)  # §4.2: from whatever pose a joint had to its new owner's
         # np.clip, without its wrapper's overhead or temporaries
         np.minimum(np.maximum(q, self._lo, out=q), self._hi, out=q)
         if self.previous is not None:
@@ -222,13 +219,13 @@ class BodyAnimation:
         pose[:, 3], pose[:, 4] = (1 - _NECK_SHARE) * pitch, (1 - _NECK_SHARE) * yaw
         q[agents[:, None], self._head_pose_dofs] = pose
 
-    def _look(self, q: np.ndarray, group: _Group, agents: np.ndarray, tau: np.ndarray,
-              duration: np.ndarray, rot: np.ndarray, pos: np.ndarray, r: np.ndarray) -> None:
+    def _look(self, q: np.ndarray, group: _Group, tau: np.ndarray, rot: np.ndarray, pos: np.ndarray,
+              r: np.ndarray) -> None:
         """Turn the head toward the current glance, shifting the gaze smoothly between glances;
-        the group's body frames are rows ``r`` of rot and pos."""
-        count = group.glances
+        tau (members,) s since each started; the group's body frames are rows ``r`` of rot and pos."""
+        count, duration = group.glances, group.duration_s
         index = np.minimum((tau / duration * count).astype(int), count - 1)
-        shift = _ramp((tau - index * duration / count) / _GLANCE_SHIFT_S)
+        shift = smoothstep((tau - index * duration / count) / _GLANCE_SHIFT_S)
         head = pos[r, self._head]
         top = rot[r, self._top]
         members = np.arange(len(index))
@@ -236,21 +233,20 @@ class BodyAnimation:
         before = group.look_m[members, np.maximum(index - 1, 0)]
         yaw1, pitch1 = look_at(top, head, now)
         yaw0, pitch0 = look_at(top, head, before)
-        self._set_head(q, agents, pitch0 + shift * (pitch1 - pitch0), yaw0 + shift * (yaw1 - yaw0))
+        self._set_head(q, group.agents, pitch0 + shift * (pitch1 - pitch0), yaw0 + shift * (yaw1 - yaw0))
 
-    def _hand(self, action: int, motion: Motion, q: np.ndarray, weight: np.ndarray, sides: np.ndarray,
-              agents: np.ndarray, w: np.ndarray, tau: np.ndarray, rot: np.ndarray, pos: np.ndarray,
-              r: np.ndarray) -> None:
+    def _hand(self, action: int, motion: Motion, q: np.ndarray, group: _Group, tau: np.ndarray, rot: np.ndarray,
+              pos: np.ndarray, r: np.ndarray) -> None:
         """Arm IK toward each key's goal of ``action``, interpolated in joint space between consecutive
-        keys; the group's body frames are rows ``r`` of rot and pos."""
+        keys; tau (members,) s since each started; the group's body frames are rows ``r`` of rot and pos."""
         hand = motion.hand
         n_keys = len(hand.sites)
         steps = tau / hand.period_s
         first = np.floor(steps).astype(int) % n_keys
         second = (first + 1) % n_keys
-        blend = _ramp(steps - np.floor(steps)) if n_keys > 1 else np.zeros(len(sides))
+        blend = smoothstep(steps - np.floor(steps)) if n_keys > 1 else np.zeros(len(tau))
         for side in "lr":
-            mine = sides == side
+            mine = group.sides == side
             if not mine.any():
                 continue
             # (n_keys, k, arm DOFs)
@@ -258,9 +254,9 @@ class BodyAnimation:
             rows = np.arange(mine.sum())
             a = sol[first[mine], rows]
             b = sol[second[mine], rows]
-            idx = agents[mine][:, None], self._arm_dofs[side]
-            q[idx] = a + blend[mine][:, None] * (b - a)
-            weight[idx] = w[mine][:, None]
+            agents = group.agents[mine]
+            q[agents[:, None], self._arm_dofs[side]] = a + blend[mine][:, None] * (b - a)
+            self._fade.claim(agents, self._arm_dofs[side], group.ids[mine], group.transition_s[mine])
 
     def _arm_ik(self, keys: list[tuple[int, np.ndarray]], swivel_rad: float, side: str, rot: np.ndarray,
                 pos: np.ndarray, r: np.ndarray) -> np.ndarray:

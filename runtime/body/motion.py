@@ -52,7 +52,7 @@ class Motion:
 @dataclass(frozen=True)
 class Motions:
     by_action: tuple[Motion, ...]  # catalog order
-    transition_s: float            # weight ramp between walking and an action, s
+    transition_s: float            # s, a joint's cross-fade when its owner changes (walk, action)
 
 
 def load_motions(catalog: Catalog, skeleton: Skeleton, path: str | Path | None = None) -> Motions:

@@ -307,21 +307,64 @@ def test_targets_stay_within_limits_and_velocity_bounds(requests: list) -> None:
 
 def test_blend_goes_from_walking_to_the_action_and_back() -> None:
     anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 2), np.random.default_rng(0))
-    anim.start(_par(0, 0, "scratch_head", 1.0, 2.0, Resource.LEFT_ARM))
     elbow = SK.dof("l_elbow_pitch")
     gap, completed_at = [], None
     for k in range(1, int(4.0 / DT_S)):
         t = k * DT_S
+        if k == round(1.0 / DT_S):
+            anim.start(_par(0, 0, "scratch_head", t, 2.0, Resource.LEFT_ARM))
         q, done = anim.pose(t, DT_S)
         gap.append(abs(q[0, elbow] - q[1, elbow]))  # agent 1 walks the same, without the action
         if done:
             completed_at = t
     gap = np.array(gap)
     times = np.arange(1, len(gap) + 1) * DT_S
+    back_s = 3.0 + MOTIONS.transition_s  # it blends out once it has completed
     assert gap[times < 1.0].max() < 1e-9                      # identical before
-    assert gap[(times > 1.6) & (times < 2.4)].min() > 0.8     # fully scratching in the middle
-    assert gap[times > 3.2].max() < 1e-6                      # back to the walk after
+    assert gap[(times > 1.6) & (times < 2.9)].min() > 0.8     # fully scratching in the middle
+    assert gap[times > back_s + DT_S].max() < 1e-6            # back to the walk after
+    assert gap[(times > 3.0) & (times < back_s)].max() > 0.1  # ... smoothly, not at once
     assert completed_at == pytest.approx(3.0, abs=DT_S)       # reported when its duration ends
+
+
+def test_an_action_blends_into_the_next_without_returning_to_the_walk() -> None:
+    # §4.2: look_down holds the head down; the moment it completes, yawn takes the head back. The head
+    # must go from the one pose to the other directly: at the handover it is still looking down, not at the
+    # walking pitch (agent 1 walks the same without actions), and from there it moves steadily to the yawn.
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 2), np.random.default_rng(0))
+    pitch = [SK.dof("neck_pitch"), SK.dof("head_pitch")]  # the head's pitch is shared by the two
+    head = SK.dof_indices((SK.joint("neck"), SK.joint("head")))
+    vmax = SK.max_velocity_rad_s * DT_S
+    times, mine, walking, steps = [], [], [], []
+    yawn_s = previous = None
+    for k in range(1, int(5.0 / DT_S)):
+        t = k * DT_S
+        if k == 15:
+            anim.start(_par(0, 0, "look_down", t, 2.0, Resource(0)))
+        if yawn_s is not None and t == pytest.approx(yawn_s):
+            anim.start(_par(1, 0, "yawn", t, 2.0, Resource.LEFT_ARM))
+        q, done = anim.pose(t, DT_S)
+        if any(p.id == 0 for p in done):
+            yawn_s = t + DT_S  # the next tick, as the loop would start it once look_down's head is free
+        if previous is not None:
+            steps.append(np.abs(q[0] - previous[0]))
+        previous = q.copy()
+        times.append(t)
+        mine.append(q[0, pitch].sum())
+        walking.append(q[1, pitch].sum())
+    times, mine, walking, steps = np.array(times), np.array(mine), np.array(walking), np.array(steps)
+    assert yawn_s == pytest.approx(0.5 + 2.0 + DT_S)  # look_down ran 0.5 s to 2.5 s
+    down = mine[(times > 1.5) & (times < 2.4)].mean()   # look_down's held pitch
+    back = mine[(times > 3.5) & (times < 4.4)].mean()   # yawn's
+    walk = walking.mean()
+    assert np.ptp(walking) < 1e-6 and down > walk + 0.3 > walk > back + 0.3  # the three are far apart
+    handover = (times > 2.0) & (times <= yawn_s + 1e-9)
+    assert np.abs(mine[handover] - down).max() < 0.02    # still looking down when the yawn takes over
+    crossing = (times >= yawn_s) & (times <= yawn_s + MOTIONS.transition_s + 2 * DT_S)
+    assert np.all(np.diff(mine[crossing]) <= 1e-9)       # then on to the yawn without a stop or a turn back
+    assert mine[crossing][-1] == pytest.approx(back, abs=0.01)
+    assert np.all(steps <= vmax + 1e-9)                  # continuous within the velocity limits
+    assert np.all(steps[:, head] <= 0.5 * vmax[head])    # and smoothly: the head never rides the limit
 
 
 # -- BVH ------------------------------------------------------------------------------------
