@@ -15,7 +15,7 @@ from runtime.body.ik import swivel_direction, two_bone
 from runtime.body.motion import load_motions
 from runtime.behaviour.par import PAR, QueueName
 from runtime.behaviour.resources import Resource
-from runtime.body.skeleton import joint_angles, load_body, local_rotation
+from runtime.body.skeleton import joint_angles, load_body, local_rotation, wrap_angle
 from runtime.body.style import GAIT, STYLE_DOFS, curve, load_styles
 from runtime.body.walk import Walk
 
@@ -303,6 +303,36 @@ def test_targets_stay_within_limits_and_velocity_bounds(requests: list) -> None:
             assert np.all(np.abs(q - previous) <= vmax + 1e-9)
         previous = q
     assert len(finished) == len(set(finished)) and expected <= set(finished)  # each reported once, on time
+
+
+def test_look_around_points_the_head_at_its_objects() -> None:
+    # §4.2 look-at: the head's forward axis (its frame's +x, toward the nose), from FK of the output joint
+    # targets, must point at each glance's object while the agent walks past: a bench low on the left first,
+    # then a sign high on the right. Both off to the side and off the eye line, so a flipped yaw or pitch shows.
+    objects = {"bench": np.array([8.0, 4.0, 0.5]), "sign": np.array([8.0, -4.0, 2.6])}
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 1), np.random.default_rng(0),
+                         objects=objects)
+    head = SK.joint("head")
+    glance_s = 2.0  # a 4 s look_around with two objects: the bench for the first 2 s, the sign for the next
+    errors: dict[str, list[float]] = {"bench": [], "sign": []}
+    for k in range(1, int(4.2 / DT_S)):
+        t = k * DT_S
+        if k == 1:
+            par = _par(0, 0, "look_around", t, 2 * glance_s, Resource(0))
+            par.objects = ("bench", "sign")
+            anim.start(par)
+        q, _ = anim.pose(t, DT_S)
+        rot, pos = SK.fk(q, *anim.root())
+        forward = rot[0, head] @ [1.0, 0.0, 0.0]
+        looking = "bench" if 0.8 < t < glance_s else "sign" if glance_s + 0.8 < t < 2 * glance_s else None
+        if looking:  # blended in, the gaze shifted
+            to = objects[looking] - pos[0, head]
+            yaw = wrap_angle(np.arctan2(to[1], to[0]) - anim.root()[1][0])  # from the walking direction, left +
+            rise = np.arctan2(to[2], np.hypot(to[0], to[1]))
+            assert (yaw > 0.3 and rise < -0.1) if looking == "bench" else (yaw < -0.3 and rise > 0.1)
+            errors[looking].append(np.arccos(np.clip(forward @ to / np.linalg.norm(to), -1.0, 1.0)))
+    for name, e in errors.items():
+        assert len(e) > 20 and max(e) < np.radians(2.0), (name, np.degrees(max(e)))
 
 
 def test_blend_goes_from_walking_to_the_action_and_back() -> None:
