@@ -11,6 +11,16 @@
 #                   people scratch with whichever hand is nearer).
 # satisfies         agent parameter -> fraction of it removed (0..1) when the action completes,
 # satisfies_at      or when it starts, with `start` (default `finish`).
+# manner            how the agent's state colours the motion (§3.3): a sad head scratch is slower and
+#                   smaller than an angry one. Two factors, taken when the action starts, each
+#                   exp(sum of weight x parameter) over the agent parameters (as in modulation.yaml;
+#                   weights dimensionless, in [-3, 3]; w multiplies the factor by e**w at parameter 1):
+#   speed           divides the motion's times: hand key period_s, look glance shifts, transition_s.
+#   amplitude       multiplies its extent: held head angles, look yaw/pitch ranges (not the objects
+#                   looked at), torso yaw, and for a hand the spread of its keys' goals about their
+#                   mean (a one-key hand motion is unchanged).
+#                   The `defaults:` manner applies to every action; an action's own `speed` or
+#                   `amplitude` mapping replaces the default's whole mapping.
 # motion            how the animation system performs it (§4.2), for the left side (y offsets
 #                   and sites named {side}_... are mirrored when the right arm is granted):
 #   hand: keys      hand goals [site, [x, y, z] m in the site's segment frame]; the goal is
@@ -28,6 +38,9 @@ defaults:
   patience_s: 6.0
   urgency_per_s: 0.25
   handedness_weight: 1.0
+  manner:                # illustrative values, chosen to follow the paper's text (not fitted)
+    speed: {sad: -0.5, tiredness: -0.4, angry: 0.4, happy: 0.2, fear: 0.2}
+    amplitude: {sad: -0.4, tiredness: -0.2, angry: 0.3, happy: 0.2, fear: -0.3}
 
 animation:
   transition_s: 0.45     # s; when a joint changes owner (walk, action, another action) it blends from the
@@ -54,6 +67,9 @@ actions:
     urgency_per_s: 0.5        # an unscratched itch gets urgent quickly
     patience_s: 12.0
     satisfies: {itch_head: 1.0}
+    manner:                   # illustrative: an angry scratch is brisk, a sad or tired one listless; its
+      speed: {sad: -0.6, tiredness: -0.5, angry: 0.6, fear: 0.3}   # keys sit near the shoulder's limits, so
+      amplitude: {sad: -0.5, tiredness: -0.3, angry: 0.1}          # it grows little (above ~1.15 the IK jumps)
     motion:
       hand: {keys: [[crown, [-0.02, 0.05, 0.0]], [crown, [0.03, 0.03, -0.01]]], period_s: 0.3, swivel_rad: 1.2}
   scratch_body:
@@ -69,6 +85,9 @@ actions:
     alternatives: [[head, left_arm], [head, right_arm]]   # head back, hand to mouth
     priority: 1.5
     satisfies: {boredom: 0.2}
+    manner:                   # illustrative: a tired yawn is slow and wide
+      speed: {tiredness: -0.6, sad: -0.3, angry: 0.3}
+      amplitude: {tiredness: 0.4, sad: -0.2, fear: -0.4}
     motion:
       hand: {keys: [[mouth, [0.05, 0.0, 0.0]]], swivel_rad: 0.6}
       head: {pitch_rad: -0.35}
@@ -81,11 +100,15 @@ actions:
   look_down:
     alternatives: [[head]]
     priority: 0.8
+    manner:                   # illustrative: sadness and tiredness bow the head deeper, anger less
+      amplitude: {sad: 0.3, tiredness: 0.2, angry: -0.2}
     motion:
       head: {pitch_rad: 0.55}
   gesture_beat:              # small rhythmic hand beat in front of the torso
     alternatives: [[right_arm], [left_arm]]
     priority: 1.2
+    manner:                   # illustrative: angry beats are big, sad or fearful ones small
+      amplitude: {angry: 0.5, happy: 0.3, sad: -0.5, fear: -0.4}
     motion:
       hand: {keys: [[chest, [0.30, 0.10, -0.12]], [chest, [0.30, 0.12, -0.04]]], period_s: 0.35, swivel_rad: 0.6}
   gesture_point:             # open-hand reach forward with a slight torso turn

@@ -1,9 +1,10 @@
 """The action catalog (``configs/actions.yaml``): what each subconscious action needs.
 
 Per action: its resource alternatives (§4.1), priority, patience, how fast a
-waiting request gains urgency, how much handedness matters, and which agent
-parameters the action satisfies, and whether at its start or its end (§3.3). Durations come from the
-observed distribution; motions (keyframes) belong to the animation system.
+waiting request gains urgency, how much handedness matters, which agent parameters
+the action satisfies (at its start or its end), and its manner: how the agent's
+parameters make it faster or slower, larger or smaller (§3.3, ``manner.py``). Durations
+come from the observed distribution; motions (keyframes) belong to the animation system.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 from runtime.base import config
 from .agent import PARAMETERS
 from runtime.base.config import Node
+from .manner import PLAIN, Manner, read_manner
 from .resources import ARMS, BY_LABEL, Resource, union
 
 
@@ -30,6 +32,7 @@ class ActionSpec:
     satisfies: dict[str, float]         # agent parameter -> fraction removed when the action starts or finishes
     satisfies_at: str                   # "start" (relief comes at once) or "finish" (once the action is done)
     looks: bool = False                 # its motion glances around: it takes scene objects as targets
+    manner: Manner = PLAIN              # how the agent's parameters scale the motion's speed and amplitude
 
     @property
     def uses_hand(self) -> bool:
@@ -60,7 +63,7 @@ class Catalog:
 
 
 _ACTION_KEYS = ("alternatives", "priority", "patience_s", "urgency_per_s", "handedness_weight", "satisfies",
-                "satisfies_at", "motion")  # motion is read by runtime/motion.py
+                "satisfies_at", "manner", "motion")  # motion is read by runtime/body/motion.py
 
 
 def load_catalog(path: str | Path | None = None) -> Catalog:
@@ -71,6 +74,7 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
     defaults = top["defaults"].mapping(allowed=_ACTION_KEYS) if "defaults" in top else {}
     planned = root.get("planned", {})
     planned.mapping(allowed=("priority_bonus", "patience_s"))
+    default_manner = read_manner(defaults["manner"]) if "manner" in defaults else PLAIN
 
     actions = []
     for index, (name, node) in enumerate(root["actions"].items()):
@@ -109,6 +113,7 @@ def load_catalog(path: str | Path | None = None) -> Catalog:
             satisfies=satisfies,
             satisfies_at=field("satisfies_at", "finish").string(("start", "finish")),
             looks=motion is not None and isinstance(motion.value, dict) and "look" in motion.value,
+            manner=read_manner(fields["manner"], default_manner) if "manner" in fields else default_manner,
         ))
     if not actions:
         raise root["actions"].error("at least one action")

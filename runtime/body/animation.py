@@ -12,6 +12,10 @@ what the velocity limits allow in one tick. Completed actions are reported so ac
 execution can free their resources (their joints then fade back to the walk, or on to
 the next action that takes them).
 
+Each action is performed in the agent's manner (§3.3, ``runtime/behaviour/manner.py``):
+its speed and amplitude factors, taken from the agent's parameters when it starts,
+divide its times and multiply its extent.
+
 The loop hands every started PAR to ``start`` and calls ``pose`` once a tick.
 """
 
@@ -35,7 +39,7 @@ from .style import Styles
 from .walk import Walk
 
 _NECK_SHARE = 0.4      # of a head turn, the neck's part; the head does the rest
-_GLANCE_SHIFT_S = 0.35  # time to move the gaze from one glance to the next
+_GLANCE_SHIFT_S = 0.35  # time to move the gaze from one glance to the next, at speed 1
 
 
 class Animation(Protocol):
@@ -62,12 +66,17 @@ class _Group:
         self.glances = np.zeros(0, dtype=int)  # each member's number of look points
         self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3) world points to look at, zero-padded
         self.transition_s = np.zeros(0)        # s, each member's blend in and out
+        self.speed = np.zeros(0)               # each member's manner (§3.3), taken when it started: pace
+        self.amplitude = np.zeros(0)           # and extent, dimensionless
 
-    def add(self, par: PAR, side: str, look_m: np.ndarray, transition_s: float) -> None:
+    def add(self, par: PAR, side: str, look_m: np.ndarray, transition_s: float, speed: float,
+            amplitude: float) -> None:
         """look_m: (n_glances, 3), or (0, 3) for an action that does not look around."""
         self.members.append(par)
         self.ids = np.append(self.ids, par.id)
         self.transition_s = np.append(self.transition_s, transition_s)
+        self.speed = np.append(self.speed, speed)
+        self.amplitude = np.append(self.amplitude, amplitude)
         self.sides = np.append(self.sides, side)
         self.glances = np.append(self.glances, len(look_m))
         width = max(self.look_m.shape[1], len(look_m))
@@ -88,6 +97,7 @@ class _Group:
         self.members = [self.members[i] for i in np.flatnonzero(keep)]
         self.ids, self.agents, self.start_s = self.ids[keep], self.agents[keep], self.start_s[keep]
         self.duration_s, self.transition_s = self.duration_s[keep], self.transition_s[keep]
+        self.speed, self.amplitude = self.speed[keep], self.amplitude[keep]
         self.sides, self.glances, self.look_m = self.sides[keep], self.glances[keep], self.look_m[keep]
         return finished
 
@@ -140,17 +150,18 @@ class BodyAnimation:
     def start(self, par: PAR) -> None:
         side = "l" if par.granted & Resource.LEFT_ARM else "r" if par.granted & Resource.RIGHT_ARM else ""
         look = self.motions.by_action[par.action].look
+        speed, amplitude = map(float, self.catalog.actions[par.action].manner.factors(self.agents.params[par.agent]))
         points = np.zeros((0, 3))
         if look is not None:
             known = [self.objects[o] for o in par.objects if o in self.objects]
             n_random = max(look.glances - len(known), 0)
-            yaw = self.walk.heading_rad[par.agent] + self.rng.uniform(*look.yaw_rad, n_random)
-            pitch = self.rng.uniform(*look.pitch_rad, n_random)
+            yaw = self.walk.heading_rad[par.agent] + amplitude * self.rng.uniform(*look.yaw_rad, n_random)
+            pitch = amplitude * self.rng.uniform(*look.pitch_rad, n_random)
             eye = self.walk.root_m[par.agent] + [0.0, 0.0, 0.7 * self.sk.height_m - self.walk.root_z[par.agent]]
             drawn = eye + look.distance_m * np.column_stack(
                 [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
             points = np.vstack([np.array(known).reshape(-1, 3), drawn])
-        self.running[par.action].add(par, side, points, self.motions.transition_s)
+        self.running[par.action].add(par, side, points, self.motions.transition_s / speed, speed, amplitude)
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
@@ -178,10 +189,10 @@ class BodyAnimation:
             agents = group.agents
             if motion.head_rad is not None:
                 pitch, yaw = motion.head_rad
-                self._set_head(q, agents, pitch, yaw)
+                self._set_head(q, agents, group.amplitude * pitch, group.amplitude * yaw)
                 self._fade.claim(agents, self._head_dofs, group.ids, group.transition_s)
             if motion.torso_yaw_rad is not None:
-                turn = np.where(group.sides == "r", 1.0, -1.0) * motion.torso_yaw_rad
+                turn = np.where(group.sides == "r", 1.0, -1.0) * group.amplitude * motion.torso_yaw_rad
                 q[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
                 self._fade.claim(agents, self._torso_dofs, group.ids, group.transition_s)
             if motion.look is not None or motion.hand is not None:
@@ -225,7 +236,7 @@ class BodyAnimation:
         tau (members,) s since each started; the group's body frames are rows ``r`` of rot and pos."""
         count, duration = group.glances, group.duration_s
         index = np.minimum((tau / duration * count).astype(int), count - 1)
-        shift = smoothstep((tau - index * duration / count) / _GLANCE_SHIFT_S)
+        shift = smoothstep((tau - index * duration / count) * group.speed / _GLANCE_SHIFT_S)
         head = pos[r, self._head]
         top = rot[r, self._top]
         members = np.arange(len(index))
@@ -241,7 +252,7 @@ class BodyAnimation:
         keys; tau (members,) s since each started; the group's body frames are rows ``r`` of rot and pos."""
         hand = motion.hand
         n_keys = len(hand.sites)
-        steps = tau / hand.period_s
+        steps = tau * group.speed / hand.period_s
         first = np.floor(steps).astype(int) % n_keys
         second = (first + 1) % n_keys
         blend = smoothstep(steps - np.floor(steps)) if n_keys > 1 else np.zeros(len(tau))
@@ -250,7 +261,8 @@ class BodyAnimation:
             if not mine.any():
                 continue
             # (n_keys, k, arm DOFs)
-            sol = self._arm_ik(self._keys[action, side], hand.swivel_rad, side, rot, pos, r[mine])
+            sol = self._arm_ik(self._keys[action, side], hand.swivel_rad, side, rot, pos, r[mine],
+                               group.amplitude[mine])
             rows = np.arange(mine.sum())
             a = sol[first[mine], rows]
             b = sol[second[mine], rows]
@@ -259,13 +271,17 @@ class BodyAnimation:
             self._fade.claim(agents, self._arm_dofs[side], group.ids[mine], group.transition_s[mine])
 
     def _arm_ik(self, keys: list[tuple[int, np.ndarray]], swivel_rad: float, side: str, rot: np.ndarray,
-                pos: np.ndarray, r: np.ndarray) -> np.ndarray:
+                pos: np.ndarray, r: np.ndarray, spread: np.ndarray) -> np.ndarray:
         """Shoulder, elbow and wrist angles (n_keys, k, n_arm_dofs) putting the hand on each key's goal
         (segment joint, offset in its frame), for the body frames in rows ``r`` (k,) of rot and pos; all keys
-        are solved in one stack."""
+        are solved in one stack. ``spread`` (k,): the goals' distance from their mean, as a multiple of the
+        keys' own (the manner's amplitude, §3.3)."""
         sk = self.sk
         n_keys, k = len(keys), len(r)
         goals = [pos[r, joint] + rot[r, joint] @ offset for joint, offset in keys]
+        if n_keys > 1:
+            mean = sum(goals) / n_keys
+            goals = [mean + spread[:, None] * (g - mean) for g in goals]
         goal = goals[0] if n_keys == 1 else np.concatenate(goals)
 
         def per_key(x: np.ndarray) -> np.ndarray:  # the same rows for every key, matching goal's stack

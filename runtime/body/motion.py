@@ -3,6 +3,8 @@
 A motion is a set of goals, each relative to a body segment or site: hand goals (keys
 visited in turn), a fixed head pose, look-at glances, a torso turn. Offsets and sites
 are written for the left side and mirrored when the scheduler grants the right arm.
+Times and extents are those of an agent whose manner is plain; the animation scales them
+by each agent's (§3.3, ``runtime/behaviour/manner.py``).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from .skeleton import Skeleton
 class HandMotion:
     sites: tuple[str, ...]  # one per key, "{side}" standing for l or r
     offsets_m: np.ndarray   # (n_keys, 3) in the site's segment frame, left side
-    period_s: float         # time from one key to the next
+    period_s: float         # time from one key to the next, s
     swivel_rad: float       # elbow angle out from straight down
 
     def site(self, key: int, side: str) -> str:

@@ -349,7 +349,8 @@ def test_blend_goes_from_walking_to_the_action_and_back() -> None:
             completed_at = t
     gap = np.array(gap)
     times = np.arange(1, len(gap) + 1) * DT_S
-    back_s = 3.0 + MOTIONS.transition_s  # it blends out once it has completed
+    speed, _ = CATALOG["scratch_head"].manner.factors(anim.agents.params[0])
+    back_s = 3.0 + MOTIONS.transition_s / speed  # it blends out once it has completed, at the agent's pace
     assert gap[times < 1.0].max() < 1e-9                      # identical before
     assert gap[(times > 1.6) & (times < 2.9)].min() > 0.8     # fully scratching in the middle
     assert gap[times > back_s + DT_S].max() < 1e-6            # back to the walk after
@@ -390,11 +391,67 @@ def test_an_action_blends_into_the_next_without_returning_to_the_walk() -> None:
     assert np.ptp(walking) < 1e-6 and down > walk + 0.3 > walk > back + 0.3  # the three are far apart
     handover = (times > 2.0) & (times <= yawn_s + 1e-9)
     assert np.abs(mine[handover] - down).max() < 0.02    # still looking down when the yawn takes over
-    crossing = (times >= yawn_s) & (times <= yawn_s + MOTIONS.transition_s + 2 * DT_S)
+    speed, _ = CATALOG["yawn"].manner.factors(anim.agents.params[0])
+    crossing = (times >= yawn_s) & (times <= yawn_s + MOTIONS.transition_s / speed + 2 * DT_S)
     assert np.all(np.diff(mine[crossing]) <= 1e-9)       # then on to the yawn without a stop or a turn back
     assert mine[crossing][-1] == pytest.approx(back, abs=0.01)
     assert np.all(steps <= vmax + 1e-9)                  # continuous within the velocity limits
     assert np.all(steps[:, head] <= 0.5 * vmax[head])    # and smoothly: the head never rides the limit
+
+
+def _scratch_series(presets: tuple[str, ...], styles, seconds: float = 9.0) -> np.ndarray:
+    """Left arm joint targets (ticks, agents, 4: shoulder pitch/roll/yaw, elbow) rad of one long
+    scratch_head per agent (one agent per preset), from 1.5 s on: blended in."""
+    agents = AgentModel.from_presets([load_preset(p) for p in presets], np.random.default_rng(0), load_physiology())
+    anim = BodyAnimation(SK, styles, MOTIONS, CATALOG, agents, np.random.default_rng(0))
+    for a in range(len(presets)):
+        anim.start(_par(a, a, "scratch_head", DT_S, seconds + 1.0, Resource.LEFT_ARM))
+    arm = [SK.dof(f"l_{d}") for d in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow_pitch")]
+    series = np.array([anim.pose(k * DT_S, DT_S)[0][:, arm] for k in range(1, int(seconds / DT_S))])
+    return series[int(1.5 / DT_S):]
+
+
+def _key_cycle_s(x: np.ndarray) -> float:
+    """The dominant period (s) of joint targets x (ticks, dofs): the peak of their summed spectra."""
+    n = 8192  # zero-padded: a fine frequency grid
+    spectrum = np.abs(np.fft.rfft(x - x.mean(axis=0), n=n, axis=0)).sum(axis=1)
+    return 1.0 / np.fft.rfftfreq(n, DT_S)[1:][spectrum[1:].argmax()]
+
+
+def test_a_sad_head_scratch_is_slower_and_smaller_than_an_angry_one() -> None:
+    # §3.3: the agent's parameters set the manner of its actions. Measured from the output joint targets:
+    # the period of the arm's key cycle (two keys) and the arm's joint excursion (5-95 percentile range,
+    # summed over its DOFs). Both agents walk in the neutral style, so that only the manner differs: the
+    # angry walk's posture by itself puts this scratch's second key past a shoulder limit, where the IK
+    # solution jumps and the arm swings wide whatever the manner.
+    series = _scratch_series(("sad", "angry"), pure("neutral", len(STYLES)))
+    sad, angry = series[:, 0], series[:, 1]
+
+    def excursion(x: np.ndarray) -> float:
+        return float(np.sum(np.percentile(x, 95, axis=0) - np.percentile(x, 5, axis=0)))
+
+    assert _key_cycle_s(sad) > 1.5 * _key_cycle_s(angry)  # slower: 1.09 s against 0.39 s as configured
+    assert excursion(sad) < 0.75 * excursion(angry)       # smaller: keys spread 0.61 against 1.05 times
+
+
+def test_the_manner_sets_how_far_and_how_fast_the_head_bows() -> None:
+    # §3.3 for a held pose: look_down's pitch scales with the amplitude (configured deeper when sad) and its
+    # blend in with the speed (slower when sad). Measured from the head's pitch targets, own walks.
+    agents = AgentModel.from_presets([load_preset("sad"), load_preset("angry")], np.random.default_rng(0),
+                                     load_physiology())
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents, np.random.default_rng(0))
+    for a in (0, 1):
+        anim.start(_par(a, a, "look_down", DT_S, 3.0, Resource(0)))
+    pitch = [SK.dof("neck_pitch"), SK.dof("head_pitch")]
+    series = np.array([anim.pose(k * DT_S, DT_S)[0][:, pitch].sum(axis=1) for k in range(1, int(2.5 / DT_S))])
+    start, held = series[0], series[-1]
+
+    def rise_s(a: int) -> float:  # from 10% to 90% of the way
+        way = (series[:, a] - start[a]) / (held[a] - start[a])
+        return float((np.argmax(way >= 0.9) - np.argmax(way >= 0.1)) * DT_S)
+
+    assert held[0] > held[1] + 0.15          # sad bows deeper: 0.74 against 0.48 rad as configured
+    assert rise_s(0) > 1.5 * rise_s(1)       # and more slowly: 0.74 s against 0.34 s of blend
 
 
 # -- BVH ------------------------------------------------------------------------------------
