@@ -27,17 +27,16 @@ from .agent import COLUMN, PARAMETERS
 WEIGHT_LIMIT = 3.0  # |weight| at most: one parameter changes a factor by e**3 (20x) at most
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Manner:
-    speed_weights: tuple[float, ...]      # one per agent.PARAMETERS, dimensionless
-    amplitude_weights: tuple[float, ...]  # one per agent.PARAMETERS, dimensionless
+    weights: np.ndarray  # (2, n_parameters): the speed row, then the amplitude row; columns agent.PARAMETERS
 
-    def factors(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Speed and amplitude factors (...,), dimensionless and > 0, of agent parameters (..., n_parameters)."""
-        return np.exp(params @ np.array(self.speed_weights)), np.exp(params @ np.array(self.amplitude_weights))
+    def factors(self, params: np.ndarray) -> np.ndarray:
+        """Speed and amplitude factors (..., 2), dimensionless and > 0, of agent parameters (..., n_parameters)."""
+        return np.exp(params @ self.weights.T)
 
 
-PLAIN = Manner((0.0,) * len(PARAMETERS), (0.0,) * len(PARAMETERS))  # every agent alike: both factors 1
+PLAIN = Manner(np.zeros((2, len(PARAMETERS))))  # every agent alike: both factors 1
 
 
 def read_manner(node: Node, base: Manner = PLAIN) -> Manner:
@@ -46,13 +45,10 @@ def read_manner(node: Node, base: Manner = PLAIN) -> Manner:
     Raises ConfigError naming an unknown key or parameter, or a weight that is not a number in
     [-WEIGHT_LIMIT, WEIGHT_LIMIT]."""
     fields = node.mapping(allowed=("speed", "amplitude"))
-
-    def weights(key: str, default: tuple[float, ...]) -> tuple[float, ...]:
-        if key not in fields:
-            return default
-        out = [0.0] * len(PARAMETERS)
-        for param, w in fields[key].mapping(allowed=PARAMETERS).items():
-            out[COLUMN[param]] = w.number(-WEIGHT_LIMIT, WEIGHT_LIMIT)
-        return tuple(out)
-
-    return Manner(weights("speed", base.speed_weights), weights("amplitude", base.amplitude_weights))
+    weights = base.weights.copy()
+    for row, key in enumerate(("speed", "amplitude")):
+        if key in fields:
+            weights[row] = 0.0
+            for param, w in fields[key].mapping(allowed=PARAMETERS).items():
+                weights[row, COLUMN[param]] = w.number(-WEIGHT_LIMIT, WEIGHT_LIMIT)
+    return Manner(weights)

@@ -65,16 +65,13 @@ class _Group:
         self.sides = np.zeros(0, dtype="<U1")  # the arm the scheduler granted: "l", "r" ("" without one)
         self.glances = np.zeros(0, dtype=int)  # each member's number of look points
         self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3) world points to look at, zero-padded
-        self.transition_s = np.zeros(0)        # s, each member's blend in and out
         self.speed = np.zeros(0)               # each member's manner (§3.3), taken when it started: pace
         self.amplitude = np.zeros(0)           # and extent, dimensionless
 
-    def add(self, par: PAR, side: str, look_m: np.ndarray, transition_s: float, speed: float,
-            amplitude: float) -> None:
+    def add(self, par: PAR, side: str, look_m: np.ndarray, speed: float, amplitude: float) -> None:
         """look_m: (n_glances, 3), or (0, 3) for an action that does not look around."""
         self.members.append(par)
         self.ids = np.append(self.ids, par.id)
-        self.transition_s = np.append(self.transition_s, transition_s)
         self.speed = np.append(self.speed, speed)
         self.amplitude = np.append(self.amplitude, amplitude)
         self.sides = np.append(self.sides, side)
@@ -96,8 +93,7 @@ class _Group:
         keep = ~done
         self.members = [self.members[i] for i in np.flatnonzero(keep)]
         self.ids, self.agents, self.start_s = self.ids[keep], self.agents[keep], self.start_s[keep]
-        self.duration_s, self.transition_s = self.duration_s[keep], self.transition_s[keep]
-        self.speed, self.amplitude = self.speed[keep], self.amplitude[keep]
+        self.duration_s, self.speed, self.amplitude = self.duration_s[keep], self.speed[keep], self.amplitude[keep]
         self.sides, self.glances, self.look_m = self.sides[keep], self.glances[keep], self.look_m[keep]
         return finished
 
@@ -113,7 +109,6 @@ class BodyAnimation:
         self.walk = Walk(skeleton, agents.n, start_m, heading_rad)
         self.running = [_Group() for _ in catalog.actions]  # per action
         self.previous: np.ndarray | None = None
-        self._fade = CrossFade(agents.n, len(self.joints), motions.transition_s)
         self._emotions = np.full((agents.n, len(EMOTION_COLUMNS)), np.nan)  # those self._style was blended for
         self._style = styles
         j = skeleton.joint
@@ -123,7 +118,6 @@ class BodyAnimation:
         self._head_dofs = skeleton.dof_indices((j("neck"), j("head")))
         self._head_pose_dofs = [skeleton.dof(f"{joint}_{dof}") for joint in ("neck", "head")
                                 for dof in ("pitch", "yaw", "roll")]
-        self._torso_dofs = skeleton.dof_indices(skeleton.upper_spine)
         self._torso_yaw = skeleton.dof_indices(skeleton.upper_spine, "yaw")
         self._top = skeleton.upper_spine[-1]
         self._lo, self._hi = skeleton.lower_rad, skeleton.upper_rad
@@ -146,11 +140,13 @@ class BodyAnimation:
                 held = {joint for joint, _ in sites} | {self._top, arm[side][1]} if sites else set()
                 self._frames[a, side] = look | held
         self._lower_m = float(np.linalg.norm(forearm) + np.linalg.norm(hand))
+        ownable = np.concatenate([self._head_dofs, self._torso_yaw, *self._arm_dofs.values()])
+        self._fade = CrossFade(agents.n, len(self.joints), np.unique(ownable), motions.transition_s)
 
     def start(self, par: PAR) -> None:
         side = "l" if par.granted & Resource.LEFT_ARM else "r" if par.granted & Resource.RIGHT_ARM else ""
         look = self.motions.by_action[par.action].look
-        speed, amplitude = map(float, self.catalog.actions[par.action].manner.factors(self.agents.params[par.agent]))
+        speed, amplitude = self.catalog.actions[par.action].manner.factors(self.agents.params[par.agent])
         points = np.zeros((0, 3))
         if look is not None:
             known = [self.objects[o] for o in par.objects if o in self.objects]
@@ -161,7 +157,7 @@ class BodyAnimation:
             drawn = eye + look.distance_m * np.column_stack(
                 [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
             points = np.vstack([np.array(known).reshape(-1, 3), drawn])
-        self.running[par.action].add(par, side, points, self.motions.transition_s / speed, speed, amplitude)
+        self.running[par.action].add(par, side, points, speed, amplitude)
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
@@ -187,14 +183,15 @@ class BodyAnimation:
                 continue
             motion = self.motions.by_action[a]
             agents = group.agents
+            transition_s = self.motions.transition_s / group.speed  # blend in and out at the agent's pace
             if motion.head_rad is not None:
                 pitch, yaw = motion.head_rad
                 self._set_head(q, agents, group.amplitude * pitch, group.amplitude * yaw)
-                self._fade.claim(agents, self._head_dofs, group.ids, group.transition_s)
+                self._fade.claim(agents, self._head_dofs, group.ids, transition_s)
             if motion.torso_yaw_rad is not None:
                 turn = np.where(group.sides == "r", 1.0, -1.0) * group.amplitude * motion.torso_yaw_rad
                 q[agents[:, None], self._torso_yaw] += turn[:, None] / len(self._torso_yaw)
-                self._fade.claim(agents, self._torso_dofs, group.ids, group.transition_s)
+                self._fade.claim(agents, self._torso_yaw, group.ids, transition_s)  # pitch, roll: the walk's
             if motion.look is not None or motion.hand is not None:
                 framed.append((a, motion, group))
                 frames.update(*(self._frames[a, side] for side in set(group.sides.tolist())))
@@ -211,7 +208,8 @@ class BodyAnimation:
                 tau = t_s - group.start_s
                 if motion.look is not None:
                     self._look(q, group, tau, rot, pos, r)
-                    self._fade.claim(group.agents, self._head_dofs, group.ids, group.transition_s)
+                    transition_s = self.motions.transition_s / group.speed
+                    self._fade.claim(group.agents, self._head_dofs, group.ids, transition_s)
                 if motion.hand is not None:
                     self._hand(a, motion, q, group, tau, rot, pos, r)
         self._fade.apply(q, previous, t_s)  # §4.2: from whatever pose a joint had to its new owner's
@@ -268,7 +266,8 @@ class BodyAnimation:
             b = sol[second[mine], rows]
             agents = group.agents[mine]
             q[agents[:, None], self._arm_dofs[side]] = a + blend[mine][:, None] * (b - a)
-            self._fade.claim(agents, self._arm_dofs[side], group.ids[mine], group.transition_s[mine])
+            transition_s = self.motions.transition_s / group.speed[mine]
+            self._fade.claim(agents, self._arm_dofs[side], group.ids[mine], transition_s)
 
     def _arm_ik(self, keys: list[tuple[int, np.ndarray]], swivel_rad: float, side: str, rot: np.ndarray,
                 pos: np.ndarray, r: np.ndarray, spread: np.ndarray) -> np.ndarray:

@@ -10,8 +10,9 @@ newest owner (an action's own; back to the walk, that of the action that left). 
 joint goes A -> B whatever pose A left it in, never back through the walk or a neutral
 pose, and a joint an action leaves returns to the walk smoothly.
 
-Batched: the claims and the change test are arrays over (agents, DOFs); only the rows
-of agents with a fade in progress are touched by the fade itself.
+Batched: the claims and the change test are arrays over (agents, the DOFs an action may
+own); the other DOFs always follow the walk and cost nothing here, and only the rows of
+agents with a fade in progress are touched by the fade itself.
 """
 
 from __future__ import annotations
@@ -28,10 +29,14 @@ def smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 class CrossFade:
-    """Who owns each joint, and the fades between owners, for ``n_agents`` x ``n_dofs`` joints."""
+    """Who owns each joint, and the fades between owners, for ``n_agents`` agents' DOFs ``ownable``."""
 
-    def __init__(self, n_agents: int, n_dofs: int, transition_s: float) -> None:
-        shape = (n_agents, n_dofs)
+    def __init__(self, n_agents: int, n_dofs: int, ownable: np.ndarray, transition_s: float) -> None:
+        """ownable: (c,) the indices, among the n_dofs, of the DOFs that actions may pose."""
+        self.ownable = np.asarray(ownable)
+        self._column = np.full(n_dofs, -1)  # DOF index -> its column in the arrays below
+        self._column[self.ownable] = np.arange(len(self.ownable))
+        shape = (n_agents, len(self.ownable))
         self._owner = np.full(shape, WALK)            # last tick's owner: a PAR id, or WALK
         self._claimed = np.full(shape, WALK)          # this tick's, as claimed so far
         self._transition_s = np.full(shape, transition_s)  # of each joint's newest action owner
@@ -47,7 +52,7 @@ class CrossFade:
     def claim(self, agents: np.ndarray, dofs: np.ndarray, owners: np.ndarray, transition_s: np.ndarray) -> None:
         """This tick, DOFs ``dofs`` (d,) of ``agents`` (k,) are posed by ``owners`` (k,) PAR ids, each
         blending in (and, when it ends, out) over its ``transition_s`` (k,) s."""
-        index = agents[:, None], dofs
+        index = agents[:, None], self._column[dofs]
         self._claimed[index] = owners[:, None]
         self._transition_s[index] = transition_s[:, None]
 
@@ -55,10 +60,11 @@ class CrossFade:
         """Blend the nominal targets ``q`` (n_agents, n_dofs) rad in place, from the ``previous``
         tick's output (same shape) where a joint's owner changed, at time ``t_s`` s."""
         changed = self._claimed != self._owner
-        rows = np.flatnonzero(changed.any(axis=1))
+        rows = np.unique(np.flatnonzero(changed) // changed.shape[1])  # few: cheaper than any(axis=1)
         if len(rows):
             new = changed[rows]
-            self._offset[rows] = np.where(new, previous[rows] - q[rows], self._offset[rows])
+            cells = rows[:, None], self.ownable
+            self._offset[rows] = np.where(new, previous[cells] - q[cells], self._offset[rows])
             self._since_s[rows] = np.where(new, t_s, self._since_s[rows])
             self._length_s[rows] = np.where(new, self._transition_s[rows], self._length_s[rows])
             self._until_s[rows] = (self._since_s[rows] + self._length_s[rows]).max(axis=1)
@@ -66,4 +72,4 @@ class CrossFade:
         fading = np.flatnonzero(self._until_s > t_s)
         if len(fading):
             left = 1.0 - smoothstep((t_s - self._since_s[fading]) / self._length_s[fading])
-            q[fading] += self._offset[fading] * left
+            q[fading[:, None], self.ownable] += self._offset[fading] * left
