@@ -15,7 +15,7 @@ from runtime.body.ik import swivel_direction, two_bone
 from runtime.body.motion import load_motions
 from runtime.behaviour.par import PAR, QueueName
 from runtime.behaviour.resources import Resource
-from runtime.body.skeleton import joint_angles, load_body, local_rotation
+from runtime.body.skeleton import joint_angles, load_body, local_rotation, wrap_angle
 from runtime.body.style import GAIT, STYLE_DOFS, curve, load_styles
 from runtime.body.walk import Walk
 
@@ -313,23 +313,153 @@ def test_targets_stay_within_limits_and_velocity_bounds(requests: list) -> None:
     assert len(finished) == len(set(finished)) and expected <= set(finished)  # each reported once, on time
 
 
+def test_look_around_points_the_head_at_its_objects() -> None:
+    # §4.2 look-at: the head's forward axis (its frame's +x, toward the nose), from FK of the output joint
+    # targets, must point at each glance's object while the agent walks past: a bench low on the left first,
+    # then a sign high on the right. Both off to the side and off the eye line, so a flipped yaw or pitch shows.
+    objects = {"bench": np.array([8.0, 4.0, 0.5]), "sign": np.array([8.0, -4.0, 2.6])}
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 1), np.random.default_rng(0),
+                         objects=objects)
+    head = SK.joint("head")
+    glance_s = 2.0  # a 4 s look_around with two objects: the bench for the first 2 s, the sign for the next
+    errors: dict[str, list[float]] = {"bench": [], "sign": []}
+    for k in range(1, int(4.2 / DT_S)):
+        t = k * DT_S
+        if k == 1:
+            par = _par(0, 0, "look_around", t, 2 * glance_s, Resource(0))
+            par.objects = ("bench", "sign")
+            anim.start(par)
+        q, _ = anim.pose(t, DT_S)
+        rot, pos = SK.fk(q, *anim.root())
+        forward = rot[0, head] @ [1.0, 0.0, 0.0]
+        looking = "bench" if 0.8 < t < glance_s else "sign" if glance_s + 0.8 < t < 2 * glance_s else None
+        if looking:  # blended in, the gaze shifted
+            to = objects[looking] - pos[0, head]
+            yaw = wrap_angle(np.arctan2(to[1], to[0]) - anim.root()[1][0])  # from the walking direction, left +
+            rise = np.arctan2(to[2], np.hypot(to[0], to[1]))
+            assert (yaw > 0.3 and rise < -0.1) if looking == "bench" else (yaw < -0.3 and rise > 0.1)
+            errors[looking].append(np.arccos(np.clip(forward @ to / np.linalg.norm(to), -1.0, 1.0)))
+    for name, e in errors.items():
+        assert len(e) > 20 and max(e) < np.radians(2.0), (name, np.degrees(max(e)))
+
+
 def test_blend_goes_from_walking_to_the_action_and_back() -> None:
     anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 2), np.random.default_rng(0))
-    anim.start(_par(0, 0, "scratch_head", 1.0, 2.0, Resource.LEFT_ARM))
     elbow = SK.dof("l_elbow_pitch")
     gap, completed_at = [], None
     for k in range(1, int(4.0 / DT_S)):
         t = k * DT_S
+        if k == round(1.0 / DT_S):
+            anim.start(_par(0, 0, "scratch_head", t, 2.0, Resource.LEFT_ARM))
         q, done = anim.pose(t, DT_S)
         gap.append(abs(q[0, elbow] - q[1, elbow]))  # agent 1 walks the same, without the action
         if done:
             completed_at = t
     gap = np.array(gap)
     times = np.arange(1, len(gap) + 1) * DT_S
+    speed, _ = CATALOG["scratch_head"].manner.factors(anim.agents.params[0])
+    back_s = 3.0 + MOTIONS.transition_s / speed  # it blends out once it has completed, at the agent's pace
     assert gap[times < 1.0].max() < 1e-9                      # identical before
-    assert gap[(times > 1.6) & (times < 2.4)].min() > 0.8     # fully scratching in the middle
-    assert gap[times > 3.2].max() < 1e-6                      # back to the walk after
+    assert gap[(times > 1.6) & (times < 2.9)].min() > 0.8     # fully scratching in the middle
+    assert gap[times > back_s + DT_S].max() < 1e-6            # back to the walk after
+    assert gap[(times > 3.0) & (times < back_s)].max() > 0.1  # ... smoothly, not at once
     assert completed_at == pytest.approx(3.0, abs=DT_S)       # reported when its duration ends
+
+
+def test_an_action_blends_into_the_next_without_returning_to_the_walk() -> None:
+    # §4.2: look_down holds the head down; the moment it completes, yawn takes the head back. The head
+    # must go from the one pose to the other directly: at the handover it is still looking down, not at the
+    # walking pitch (agent 1 walks the same without actions), and from there it moves steadily to the yawn.
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents_of("neutral", 2), np.random.default_rng(0))
+    pitch = [SK.dof("neck_pitch"), SK.dof("head_pitch")]  # the head's pitch is shared by the two
+    head = SK.dof_indices((SK.joint("neck"), SK.joint("head")))
+    vmax = SK.max_velocity_rad_s * DT_S
+    times, mine, walking, steps = [], [], [], []
+    yawn_s = previous = None
+    for k in range(1, int(5.0 / DT_S)):
+        t = k * DT_S
+        if k == 15:
+            anim.start(_par(0, 0, "look_down", t, 2.0, Resource(0)))
+        if yawn_s is not None and t == pytest.approx(yawn_s):
+            anim.start(_par(1, 0, "yawn", t, 2.0, Resource.LEFT_ARM))
+        q, done = anim.pose(t, DT_S)
+        if any(p.id == 0 for p in done):
+            yawn_s = t + DT_S  # the next tick, as the loop would start it once look_down's head is free
+        if previous is not None:
+            steps.append(np.abs(q[0] - previous[0]))
+        previous = q.copy()
+        times.append(t)
+        mine.append(q[0, pitch].sum())
+        walking.append(q[1, pitch].sum())
+    times, mine, walking, steps = np.array(times), np.array(mine), np.array(walking), np.array(steps)
+    assert yawn_s == pytest.approx(0.5 + 2.0 + DT_S)  # look_down ran 0.5 s to 2.5 s
+    down = mine[(times > 1.5) & (times < 2.4)].mean()   # look_down's held pitch
+    back = mine[(times > 3.5) & (times < 4.4)].mean()   # yawn's
+    walk = walking.mean()
+    assert np.ptp(walking) < 1e-6 and down > walk + 0.3 > walk > back + 0.3  # the three are far apart
+    handover = (times > 2.0) & (times <= yawn_s + 1e-9)
+    assert np.abs(mine[handover] - down).max() < 0.02    # still looking down when the yawn takes over
+    speed, _ = CATALOG["yawn"].manner.factors(anim.agents.params[0])
+    crossing = (times >= yawn_s) & (times <= yawn_s + MOTIONS.transition_s / speed + 2 * DT_S)
+    assert np.all(np.diff(mine[crossing]) <= 1e-9)       # then on to the yawn without a stop or a turn back
+    assert mine[crossing][-1] == pytest.approx(back, abs=0.01)
+    assert np.all(steps <= vmax + 1e-9)                  # continuous within the velocity limits
+    assert np.all(steps[:, head] <= 0.5 * vmax[head])    # and smoothly: the head never rides the limit
+
+
+def _scratch_series(presets: tuple[str, ...], styles, seconds: float = 9.0) -> np.ndarray:
+    """Left arm joint targets (ticks, agents, 4: shoulder pitch/roll/yaw, elbow) rad of one long
+    scratch_head per agent (one agent per preset), from 1.5 s on: blended in."""
+    agents = AgentModel.from_presets([load_preset(p) for p in presets], np.random.default_rng(0), load_physiology())
+    anim = BodyAnimation(SK, styles, MOTIONS, CATALOG, agents, np.random.default_rng(0))
+    for a in range(len(presets)):
+        anim.start(_par(a, a, "scratch_head", DT_S, seconds + 1.0, Resource.LEFT_ARM))
+    arm = [SK.dof(f"l_{d}") for d in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow_pitch")]
+    series = np.array([anim.pose(k * DT_S, DT_S)[0][:, arm] for k in range(1, int(seconds / DT_S))])
+    return series[int(1.5 / DT_S):]
+
+
+def _key_cycle_s(x: np.ndarray) -> float:
+    """The dominant period (s) of joint targets x (ticks, dofs): the peak of their summed spectra."""
+    n = 8192  # zero-padded: a fine frequency grid
+    spectrum = np.abs(np.fft.rfft(x - x.mean(axis=0), n=n, axis=0)).sum(axis=1)
+    return 1.0 / np.fft.rfftfreq(n, DT_S)[1:][spectrum[1:].argmax()]
+
+
+def test_a_sad_head_scratch_is_slower_and_smaller_than_an_angry_one() -> None:
+    # §3.3: the agent's parameters set the manner of its actions. Measured from the output joint targets:
+    # the period of the arm's key cycle (two keys) and the arm's joint excursion (5-95 percentile range,
+    # summed over its DOFs). Both agents walk in the neutral style, so that only the manner differs: the
+    # angry walk's posture by itself puts this scratch's second key past a shoulder limit, where the IK
+    # solution jumps and the arm swings wide whatever the manner.
+    series = _scratch_series(("sad", "angry"), pure("neutral", len(STYLES)))
+    sad, angry = series[:, 0], series[:, 1]
+
+    def excursion(x: np.ndarray) -> float:
+        return float(np.sum(np.percentile(x, 95, axis=0) - np.percentile(x, 5, axis=0)))
+
+    assert _key_cycle_s(sad) > 1.5 * _key_cycle_s(angry)  # slower: 1.09 s against 0.39 s as configured
+    assert excursion(sad) < 0.75 * excursion(angry)       # smaller: keys spread 0.61 against 1.05 times
+
+
+def test_the_manner_sets_how_far_and_how_fast_the_head_bows() -> None:
+    # §3.3 for a held pose: look_down's pitch scales with the amplitude (configured deeper when sad) and its
+    # blend in with the speed (slower when sad). Measured from the head's pitch targets, own walks.
+    agents = AgentModel.from_presets([load_preset("sad"), load_preset("angry")], np.random.default_rng(0),
+                                     load_physiology())
+    anim = BodyAnimation(SK, STYLE_FILES, MOTIONS, CATALOG, agents, np.random.default_rng(0))
+    for a in (0, 1):
+        anim.start(_par(a, a, "look_down", DT_S, 3.0, Resource(0)))
+    pitch = [SK.dof("neck_pitch"), SK.dof("head_pitch")]
+    series = np.array([anim.pose(k * DT_S, DT_S)[0][:, pitch].sum(axis=1) for k in range(1, int(2.5 / DT_S))])
+    start, held = series[0], series[-1]
+
+    def rise_s(a: int) -> float:  # from 10% to 90% of the way
+        way = (series[:, a] - start[a]) / (held[a] - start[a])
+        return float((np.argmax(way >= 0.9) - np.argmax(way >= 0.1)) * DT_S)
+
+    assert held[0] > held[1] + 0.15          # sad bows deeper: 0.74 against 0.48 rad as configured
+    assert rise_s(0) > 1.5 * rise_s(1)       # and more slowly: 0.74 s against 0.34 s of blend
 
 
 # -- BVH ------------------------------------------------------------------------------------
