@@ -219,7 +219,7 @@ class Walk:
         if lands.any():  # the swing foot lands exactly on its goal; the pelvis is then at the feet's midpoint
             k = np.flatnonzero(lands)
             was_stance = (old[k] < 0).astype(int)  # 1: the right foot stood, so the left one lands
-            goal = self._goal(k, was_stance, fwd[k], side[k], step[k])
+            goal = self._goal(self.feet[k, was_stance], was_stance, fwd[k], side[k], step[k])
             self.feet[k, 1 - was_stance] = goal
             self.foot_yaw[k, 1 - was_stance] = self.heading_rad[k]
             self.pelvis_from[k] = 0.5 * (self.feet[k, was_stance] + goal)
@@ -235,7 +235,7 @@ class Walk:
         swing = 1 - stance
         u = new - np.floor(new)          # progress through this step, [0, 1)
         stance_xy = self.feet[rows, stance]
-        goal = self._goal(rows, stance, fwd, side, step)
+        goal = self._goal(stance_xy, stance, fwd, side, step)
         ease = u * u * (3 - 2 * u)       # zero speed at lift-off and at landing
         start = self.liftoff[rows, swing]
         self.feet[rows, swing] = start + (goal - start) * ease[:, None]
@@ -258,11 +258,12 @@ class Walk:
         self.root_z = self.ankle_height_m + low - soft
         self.root_m = np.concatenate([self.root_xy, self.root_z[:, None]], axis=1)
 
-    def _goal(self, rows: np.ndarray, stance: np.ndarray, fwd: np.ndarray, side: np.ndarray,
+    def _goal(self, stance_xy: np.ndarray, stance: np.ndarray, fwd: np.ndarray, side: np.ndarray,
               step: np.ndarray) -> np.ndarray:
-        """The swing foot's landing point (k, 2): one step ahead of the stance foot, across to its own side."""
+        """The swing foot's landing point (k, 2): one step ahead of the stance foot (stance_xy (k, 2); stance
+        (k,) 0 left, 1 right), across to its own side; fwd, side: (k, 2) the heading and its left."""
         across = (2 * self.hip_y_m) * (2 * stance - 1)  # to the left of the right foot, or right of the left
-        return self.feet[rows, stance] + fwd * step[:, None] + side * across[:, None]
+        return stance_xy + fwd * step[:, None] + side * across[:, None]
 
     def _place(self, speed_m_s: np.ndarray, step0: np.ndarray) -> None:
         """Before the first tick: walkers mid-stride (left foot landing half a step ahead, the right half a
@@ -354,13 +355,13 @@ class Walk:
         # Only a turning walker's feet differ from the heading, so only those rows pay for it.
         delta = wrap_angle(self.foot_yaw - self.heading_rad[:, None]).T.reshape(2 * n)  # side-major
         turned = np.flatnonzero(delta)
-        pelvis2 = np.concatenate([pelvis, pelvis])
-        toe = pelvis2[:, 0].copy()  # pelvis^T e_x: the heading in the pelvis frame
+        toe = np.concatenate([pelvis[:, 0], pelvis[:, 0]])  # pelvis^T e_x: the heading in the pelvis frame
         if turned.size:
             dc, ds = cos_sin(delta[turned])
             turn = np.zeros((turned.size, 3, 3))
             turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1], turn[:, 2, 2] = dc, -ds, ds, dc, 1.0
-            toe[turned] = pelvis2[turned, 0] * dc[:, None] + pelvis2[turned, 1] * ds[:, None]
+            mine = pelvis[turned % n]
+            toe[turned] = mine[:, 0] * dc[:, None] + mine[:, 1] * ds[:, None]
         thigh, flex = two_bone(self._hip_offsets, goals, toe, self.thigh_m, self.shank_m, bend=-1.0)  # knees forward
         hip_q = joint_angles(hip, thigh * self._mirror_signs, *self._limits[self._hips[0]])
         knee_lo, knee_hi = self._limits[self._knees[0]]
