@@ -20,6 +20,7 @@ from drivers.dynamixel import bus_cli  # noqa: E402
 from drivers.backend import Reports  # noqa: E402
 from runtime.base import config  # noqa: E402
 from runtime.base.errors import AmbleError, InputError  # noqa: E402
+from runtime.check import KINDS  # noqa: E402
 from runtime.output.progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
@@ -68,7 +69,10 @@ def _parser() -> argparse.ArgumentParser:
                      "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
 
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
-    check.add_argument("configs", nargs="*", metavar="CONFIG")
+    check.add_argument("configs", nargs="*", metavar="CONFIG", help="config files or folders (searched for YAML "
+                       "files, hidden folders and virtualenvs skipped)")
+    check.add_argument("--kind", choices=tuple(KINDS), help="the kind of every CONFIG (default: told by its "
+                       "top-level keys, else by its place: actions.yaml, agents/NAME.yaml, ...)")
     check.add_argument("--configs", dest="overlay", metavar="DIR", help="check with this folder over the shipped "
                        "configs, as `run --configs DIR` reads them (default files: all of DIR's)")
 
@@ -223,63 +227,21 @@ class _Progress:
 
 
 def _check(args: argparse.Namespace) -> int:
+    """``amble check``: every file, every error found in it (one line each), exit 2 if any file failed."""
+    from runtime.check import Checker, config_files
+
+    failed = 0
     with config.overlay(args.overlay):
-        return _check_files(args, [Path(p) for p in args.configs] or [Path(args.overlay or config.config_root())])
-
-
-def _check_files(args: argparse.Namespace, given_paths: list[Path]) -> int:
-    from runtime.behaviour.agent import load_physiology, load_preset
-    from runtime.behaviour.catalog import load_catalog
-    from runtime.behaviour.distribution import load_distribution
-    from runtime.behaviour.fit import fit_table
-    from runtime.behaviour.modulation import load_modulation
-    from runtime.behaviour.script import load_script
-
-    catalog = load_catalog()
-    paths = []
-    for given in given_paths:
-        paths += sorted(given.rglob("*.yaml")) if given.is_dir() else [given]
-    for path in paths:
-        kind = _kind(path)
-        if kind == "actions":
-            load_catalog(path)
-        elif kind == "modulation":
-            load_modulation(catalog, path)
-        elif kind == "physiology":
-            load_physiology(path)
-        elif kind == "walk":
-            from runtime.body.walk import load_walk
-            load_walk(path)
-        elif kind == "agents":
-            load_preset(path)
-        elif kind == "observations":
-            dist = load_distribution(path, catalog)
-            if args.configs:
-                print(fit_table(dist))
-        elif kind == "scripts":
-            load_script(path, catalog, n_agents=10**9)
-        elif kind is None:
-            raise InputError(f"{path}: not a config amble knows (expected a file in configs/agents, "
-                             "configs/observations or configs/scripts, or actions/modulation/physiology/walk.yaml)")
-        elif kind == "rigs":
-            from drivers.dynamixel.rig import load_rig
-            load_rig(path)
-        elif kind == "scenes":
-            from sim.scene import load_scene
-            load_scene(path)
-        else:  # styles, bodies: read by later parts of the runtime; here only parsed
-            config.load(path)
-        print(f"ok  {path}")
-    return 0
-
-
-def _kind(path: Path) -> str | None:
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    if path.stem in ("actions", "modulation", "physiology", "walk"):
-        return path.stem
-    parent = path.resolve().parent.name
-    return parent if parent in ("agents", "observations", "scripts", "styles", "bodies", "rigs", "scenes") else None
+        checker = Checker(show_fit=bool(args.configs))
+        for path in config_files([Path(p) for p in args.configs] or [Path(args.overlay or config.config_root())]):
+            errors = checker.errors(path, args.kind)
+            for error in errors:
+                print(f"amble: error: {error}", file=sys.stderr)
+            if errors:
+                failed += 1
+            else:
+                print(f"ok  {path}")
+    return EXIT_USAGE if failed else 0
 
 
 def _fit(args: argparse.Namespace) -> int:

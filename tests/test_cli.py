@@ -131,6 +131,106 @@ def test_check_without_arguments_passes_every_shipped_config(amble) -> None:
     assert len(checked) == len(shipped), out
 
 
+def _copy(source: str, dest: Path, *changes: tuple[tuple[Any, ...], Any]) -> Path:
+    """A copy of a shipped config at ``dest``, each (key path, value) change applied."""
+    data = yaml.safe_load((CONFIGS / source).read_text(encoding="utf-8"))
+    for keys, value in changes:
+        node = data
+        for k in keys[:-1]:
+            node = node[k]
+        node[keys[-1]] = value
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return dest
+
+
+def error_lines(proc: subprocess.CompletedProcess) -> list[str]:
+    """The ``amble: error:`` lines of a finished command, after checking it failed as a user mistake should."""
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert all(line.startswith("amble: error: ") for line in lines), proc.stderr
+    return lines
+
+
+# Every kind amble check accepts, broken, under a name and in a folder that say nothing of the kind.
+BROKEN_KINDS = [
+    ("styles/happy.yaml", (("gait", "cadence_hz"), "fast"), "gait.cadence_hz"),
+    ("bodies/puppet.yaml", (("height_m",), -1), "height_m"),
+    ("bodies/puppet_physique.yaml", (("mass_kg",), "heavy"), "mass_kg"),
+    ("rigs/upper_body_xl430.yaml", (("bus", "baud_bps"), 3), "bus.baud_bps"),
+    ("scenes/sidewalk.yaml", (("camera", "fps"), 0), "camera.fps"),
+    ("agents/neutral.yaml", (("role",), "dancing"), "role"),
+    ("observations/default.yaml", (("window_s",), -35), "window_s"),
+    ("scripts/demo.yaml", (("actions", 0, "at_s"), -3), "actions[0].at_s"),
+    ("actions.yaml", (("defaults", "patience_s"), -6), "defaults.patience_s"),
+    ("modulation.yaml", (("weights", "fly"), {"boredom": 0.5}), "weights.fly"),
+    ("physiology.yaml", (("growth_tau_s", "boredom"), -240), "growth_tau_s.boredom"),
+    ("walk.yaml", (("steering", "acceleration_m_s2"), -1), "steering.acceleration_m_s2"),
+]
+
+
+@pytest.mark.parametrize("source, change, key", BROKEN_KINDS, ids=[c[0] for c in BROKEN_KINDS])
+def test_check_validates_every_kind_anywhere_with_the_runtimes_loader(amble, tmp_path: Path, source: str,
+                                                                     change: tuple, key: str) -> None:
+    good = _copy(source, tmp_path / "mine" / "good.yaml")
+    assert ok(amble("check", good)).stdout.splitlines()[-1] == f"ok  {good}"  # after the fit table of observations
+    bad = _copy(source, tmp_path / "mine" / "bad.yaml", change)
+    (line,) = error_lines(amble("check", bad))
+    assert line.startswith(f"amble: error: {bad}: {key}: expected "), line
+
+
+def test_check_lists_every_error_of_every_file(amble, tmp_path: Path) -> None:
+    folder = tmp_path / "mine"
+    physique = _copy("bodies/puppet_physique.yaml", folder / "a_physique.yaml", (("mass_kg",), "heavy"),
+                     (("physics_hz",), 0), (("motor", "position_gain"), 5))
+    _copy("agents/sad.yaml", folder / "b_fine.yaml")
+    style = _copy("styles/sad.yaml", folder / "c_style.yaml", (("gait", "cadence_hz"), "fast"),
+                  (("dofs", "elbow_pitch", "p"), 0), (("posture", "tilt_rad"), 0.1))
+    proc = amble("check", folder)
+    lines = error_lines(proc)
+    assert [line.split(": ")[2:4] for line in lines] == [
+        [str(physique), "mass_kg"], [str(physique), "physics_hz"], [str(physique), "motor.position_gain"],
+        [str(style), "gait.cadence_hz"], [str(style), "posture.tilt_rad"], [str(style), "dofs.elbow_pitch.p"],
+    ], proc.stderr
+    assert proc.stdout.strip() == f"ok  {folder / 'b_fine.yaml'}"
+
+
+def test_check_of_a_folder_skips_virtualenvs_and_hidden_folders(amble, tmp_path: Path) -> None:
+    project = tmp_path / "project"
+    (project / ".venv" / "lib").mkdir(parents=True)
+    (project / ".venv" / "pyvenv.cfg").write_text("home = /usr/bin\n")
+    (project / ".venv" / "lib" / "broken.yaml").write_text("a: [\n")
+    (project / "env" / "lib").mkdir(parents=True)  # a virtualenv without a dot in its name
+    (project / "env" / "pyvenv.cfg").write_text("home = /usr/bin\n")
+    (project / "env" / "lib" / "broken.yaml").write_text("a: [\n")
+    (project / ".git").mkdir()
+    (project / ".git" / "broken.yaml").write_text("a: [\n")
+    mine = _copy("agents/happy.yaml", project / "configs" / "agents" / "mine.yaml")
+    assert ok(amble("check", project)).stdout.strip() == f"ok  {mine}"
+    assert ok(amble("check", ".", cwd=project)).stdout.strip() == "ok  configs/agents/mine.yaml"
+
+
+def test_check_kind_option(amble, tmp_path: Path) -> None:
+    style = _copy("styles/happy.yaml", tmp_path / "x.yaml")
+    ok(amble("check", style, "--kind", "styles"))
+    lines = error_lines(amble("check", style, "--kind", "agents"))  # read as a preset: every key unknown
+    assert [line.split(": ")[3] for line in lines] == ["gait", "posture", "dofs"], lines
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("{}\n")
+    (line,) = error_lines(amble("check", empty))
+    assert "--kind" in line and "not a config amble knows" in line
+    ok(amble("check", empty, "--kind", "agents"))  # an empty preset takes every default
+
+
+def test_check_with_an_overlay(amble, tmp_path: Path) -> None:
+    overlay = tmp_path / "mine"
+    style = _copy("styles/happy.yaml", overlay / "styles" / "happy.yaml", (("gait", "lift_m"), -0.1))
+    (line,) = error_lines(amble("check", "--configs", overlay))
+    assert line.startswith(f"amble: error: {style}: gait.lift_m: expected"), line
+    _copy("styles/happy.yaml", style)
+    assert ok(amble("check", "--configs", overlay)).stdout.strip() == f"ok  {style}"
+
+
 # -- run: the trace and the joint samples -----------------------------------------------------
 
 def test_run_writes_a_trace_that_keeps_the_contract(amble, tmp_path: Path) -> None:

@@ -205,7 +205,7 @@ def test_unknown_shipped_observations_name_lists_the_shipped_ones(amble, tmp_pat
 def test_check_of_a_file_amble_does_not_know(amble, tmp_path: Path) -> None:
     path = tmp_path / "notes.yaml"
     path.write_text("hello: world\n")
-    assert_user_error(amble("check", path), str(path), "configs/agents")
+    assert_user_error(amble("check", path), str(path), "not a config amble knows", "hello", "--kind")
 
 
 # -- malformed YAML ---------------------------------------------------------------------------

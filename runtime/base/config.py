@@ -68,6 +68,20 @@ def overlay(folder: str | Path | None) -> Iterator[None]:
         _OVERLAY.reset(token)
 
 
+_STAND_IN: ContextVar[tuple[Path, Any] | None] = ContextVar("amble_config_stand_in", default=None)
+
+
+@contextmanager
+def stand_in(path: str | Path, value: Any) -> Iterator[None]:
+    """Within the block, ``load(path)`` returns ``value`` (parsed YAML) instead of reading the file, under the
+    file's own name. ``amble check`` uses it to validate a file again with some of its sections left out."""
+    token = _STAND_IN.set((Path(path).resolve(), value))
+    try:
+        yield
+    finally:
+        _STAND_IN.reset(token)
+
+
 def _roots() -> list[Path]:
     """Where configs are looked up, first match wins: the overlay (if any), then the shipped folder."""
     extra = _OVERLAY.get()
@@ -106,6 +120,9 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
 def load(path: str | Path) -> Node:
     """Parse a YAML file into a Node. Raises ConfigError for a missing or malformed file."""
     path = Path(path)
+    stand_in = _STAND_IN.get()
+    if stand_in is not None and path.resolve() == stand_in[0]:
+        return Node(stand_in[1], _display(path), "")
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -63,23 +64,28 @@ def curve(curves: np.ndarray, t: np.ndarray, shift_rad: float | np.ndarray = 0.0
     return A * np.copysign(np.abs(s) ** p, s) + B
 
 
+def load_style(name_or_path: str | Path) -> Styles:
+    """One style file (a name in configs/styles/ or a path) as Styles of one row; ConfigError names a missing
+    file, key or bad number."""
+    root = config.load(config.resolve("styles", name_or_path))
+    root.mapping(allowed=("gait", "posture", "dofs"))
+    root["gait"].mapping(allowed=GAIT)
+    gait = [root["gait"][k].number(0.0, lo_open=k in ("cadence_hz", "step_length_m")) for k in GAIT]
+    root["posture"].mapping(allowed=POSTURE)
+    posture = [root["posture"][k].number(-1.5, 1.5) for k in POSTURE]
+    dofs = root["dofs"]
+    dofs.mapping(allowed=STYLE_DOFS)
+    rows = []
+    for dof in STYLE_DOFS:
+        node = dofs[dof]
+        node.mapping(allowed=CURVE)
+        rows.append([node["A"].number(-2, 2), node["a"].number(-20, 20), node["b"].number(-7, 7),
+                     node["p"].number(0.1, 9), node["B"].number(-2, 2)])
+    return Styles(np.array([gait]), np.array([posture]), np.array([rows]))
+
+
 def load_styles() -> Styles:
-    """Read every style in STYLES; ConfigError names a missing file, key or bad number."""
-    gait, posture, curves = [], [], []
-    for name in STYLES:
-        root = config.load(config.resolve("styles", name))
-        root.mapping(allowed=("gait", "posture", "dofs"))
-        root["gait"].mapping(allowed=GAIT)
-        gait.append([root["gait"][k].number(0.0, lo_open=k in ("cadence_hz", "step_length_m")) for k in GAIT])
-        root["posture"].mapping(allowed=POSTURE)
-        posture.append([root["posture"][k].number(-1.5, 1.5) for k in POSTURE])
-        dofs = root["dofs"]
-        dofs.mapping(allowed=STYLE_DOFS)
-        rows = []
-        for dof in STYLE_DOFS:
-            node = dofs[dof]
-            node.mapping(allowed=CURVE)
-            rows.append([node["A"].number(-2, 2), node["a"].number(-20, 20), node["b"].number(-7, 7),
-                         node["p"].number(0.1, 9), node["B"].number(-2, 2)])
-        curves.append(rows)
-    return Styles(np.array(gait), np.array(posture), np.array(curves))
+    """Every style of STYLES (configs/styles/NAME.yaml, an overlay's first), stacked in that order."""
+    styles = [load_style(name) for name in STYLES]
+    return Styles(np.concatenate([s.gait for s in styles]), np.concatenate([s.posture for s in styles]),
+                  np.concatenate([s.curves for s in styles]))
