@@ -310,3 +310,17 @@ def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agen
     assert amble("run", "--agents", 2, "--seconds", 2, "--trace", trace).returncode == 0
     proc = amble("report", trace, "--timeline", tmp_path / "p.png", "--show-agents", agents)
     assert_user_error(proc, "--show-agents", *named)
+
+
+# -- bus emulate ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--ids", "1", "--firmware", "-1"), ("--firmware -1", "0..255")),
+    (("--ids", "1", "--firmware", "300"), ("--firmware 300", "0..255")),
+    (("--ids", "5-1"), ("--ids '5-1'", "reversed", "1-5")),
+    (("--ids", "1", "--baud", "0"), ("--baud 0", "57600")),
+    (("--ids", "1", "--seed", "-1"), ("--seed -1",)),
+    (("--ids", "1", "--return-delay-us", "3"), ("--return-delay-us 3", "even")),
+], ids=["firmware-negative", "firmware-above-a-byte", "ids-reversed", "baud-0", "seed-negative", "return-delay-odd"])
+def test_bus_emulate_option_mistakes(amble, args: tuple[str, ...], fragments: tuple[str, ...]) -> None:
+    assert_user_error(amble("bus", "emulate", *args), *fragments)

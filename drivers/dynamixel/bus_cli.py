@@ -45,7 +45,7 @@ def add_bus_parser(subparsers: Any) -> None:
                          help="the servos' baud rate (default: the rig's bus.baud_bps, else the factory 57600)")
     emulate.add_argument("--return-delay-us", type=int, default=500, metavar="US",
                          help="the servos' Return Delay Time (default: the factory 500 us)")
-    emulate.add_argument("--firmware", type=int, metavar="N", help="firmware version the servos report")
+    emulate.add_argument("--firmware", type=int, metavar="N", help="firmware version the servos report (0..255)")
     emulate.add_argument("--wire-time", action="store_true",
                          help="take as long as a real line: 10 bits per byte at the baud, plus return delay")
     emulate.add_argument("--drop-rate", type=float, default=0.0, metavar="P", help="probability a reply is lost")
@@ -58,7 +58,39 @@ def add_bus_parser(subparsers: Any) -> None:
 
 def run_bus(args: argparse.Namespace) -> int:
     """Handler of ``amble bus``; raises AmbleError subclasses for user mistakes (exit 2)."""
+    check_baud("--baud", args.baud)
     return {"scan": _scan, "emulate": _emulate}[args.bus_command](args)
+
+
+def check_baud(option: str, baud_bps: int | None) -> None:
+    """InputError unless ``baud_bps`` is None (not given) or a rate X-series servos can be set to."""
+    if baud_bps is not None and baud_bps not in tables.BAUD_RATE_BPS.values():
+        raise InputError(f"{option} {baud_bps}: not a Dynamixel baud rate; choose one of: "
+                         f"{', '.join(map(str, sorted(tables.BAUD_RATE_BPS.values())))}")
+
+
+def cycle_s(n_servos: int, baud_bps: int, return_delay_s: float = 0.0) -> float:
+    """The shortest control cycle the wire allows, s: a GroupSyncWrite of every Goal Position and a
+    GroupFastSyncRead of every Present Position, 10 bits per byte at the baud, plus one return delay.
+
+    Instruction packet: header 4, ID 1, length 2, instruction 1, address and data length 4, CRC 2;
+    per servo the write carries ID + 4 goal bytes and the read request the ID; the fast reply is
+    8 bytes plus error, ID, 4 data bytes and CRC per servo. USB latency and retries come on top.
+    """
+    sync_write = 14 + n_servos * 5
+    read_request = 14 + n_servos
+    fast_reply = 8 + n_servos * 8
+    return (sync_write + read_request + fast_reply) * tables.BITS_PER_BYTE / baud_bps + return_delay_s
+
+
+def rate_warning(n_servos: int, baud_bps: int, return_delay_s: float, rate_hz: float) -> str | None:
+    """A warning when ``rate_hz`` is faster than the bus's shortest control cycle, else None."""
+    needed_s = cycle_s(n_servos, baud_bps, return_delay_s)
+    if 1.0 / rate_hz >= needed_s:
+        return None
+    return (f"--rate {rate_hz:g}: the bus cannot keep that rate: one control cycle of {n_servos} servos at "
+            f"{baud_bps} bps takes at least {needed_s * 1000:.2f} ms on the wire, more than the "
+            f"{1000 / rate_hz:.2f} ms tick, so ticks will overrun; use --rate {int(1 / needed_s)} or lower")
 
 
 # -- scan -----------------------------------------------------------------------------------
@@ -143,6 +175,9 @@ def parse_ids(text: str) -> list[int]:
     try:
         for part in text.split(","):
             lo, sep, hi = part.strip().partition("-")
+            if sep and int(hi) < int(lo):
+                raise InputError(f"--ids {text!r}: the range {part.strip()} is reversed; write it low to high: "
+                                 f"{int(hi)}-{int(lo)}")
             ids += range(int(lo), int(hi) + 1) if sep else [int(lo)]
     except ValueError:
         raise InputError(f"--ids {text!r}: expected IDs like 1-14 or 1,2,5") from None
@@ -171,11 +206,18 @@ def _emulate(args: argparse.Namespace) -> int:
                     ("--truncate-rate", args.truncate_rate)):
         if not 0.0 <= p <= 1.0:
             raise InputError(f"{flag} must be a probability in 0..1, got {p:g}")
+    if args.firmware is not None and not 0 <= args.firmware <= 255:
+        raise InputError(f"--firmware {args.firmware}: a firmware version is one byte, 0..255 (e.g. 46)")
+    if not (0 <= args.return_delay_us <= 508 and args.return_delay_us % 2 == 0):
+        raise InputError(f"--return-delay-us {args.return_delay_us}: expected an even number of microseconds, "
+                         "0..508 (the servos count it in 2 us steps)")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: expected a whole number of 0 or more")
     if args.rig is not None:
         pairs, rig_baud = rig_servos(args.rig)
     else:
         pairs, rig_baud = [(i, args.model) for i in parse_ids(args.ids)], None
-    baud = args.baud or rig_baud or 57_600
+    baud = args.baud if args.baud is not None else rig_baud or 57_600
     servos = [ServoSpec(i, model, firmware=args.firmware) for i, model in pairs]
     faults = FaultRates(drop=args.drop_rate, corrupt=args.corrupt_rate, truncate=args.truncate_rate)
     bus = EmulatedBus(servos, baud=baud, return_delay_us=args.return_delay_us, wire_time=args.wire_time,
