@@ -248,7 +248,9 @@ def _fit(args: argparse.Namespace) -> int:
     from runtime.behaviour.catalog import load_catalog
     from runtime.behaviour.distribution import fit
     from runtime.behaviour.fit import fit_table, read_annotations, write_observations
+    from runtime.output.files import check_writable
 
+    check_writable(args.output, "-o", (".yaml", ".yml"))  # --observations reads a path by its .yaml
     mapping = {}
     for item in args.map:
         label, sep, action = item.partition("=")

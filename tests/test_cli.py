@@ -352,6 +352,19 @@ def test_script_puts_planned_actions_on_the_planned_queue(amble, tmp_path: Path)
     assert not [e for e in events if e["queue"] == "planned" and e["event"] == "sampled"]
 
 
+def test_fit_reads_a_row_holding_only_the_subject(amble, tmp_path: Path) -> None:
+    """README: declare a person seen doing nothing with a row holding only the subject."""
+    rows = "subject,action,start_s,end_s\ns01,yawn,1.0,3.0\ns01,look_down,5,6\n"
+    for name, idle in (("short", "s02\n"), ("padded", "s02,,,\n")):
+        (tmp_path / f"{name}.csv").write_text(rows + idle)
+        out = ok(amble("fit", f"{name}.csv", "-o", f"{name}.yaml", "--window-s", 35)).stdout
+        assert "(2 subjects)" in out, out
+    short, padded = ([line for line in (tmp_path / f"{name}.yaml").read_text().splitlines() if "Fitted" not in line
+                      and not line.startswith("note:")] for name in ("short", "padded"))
+    assert short == padded
+    assert "subjects: [s01, s02]" in short
+
+
 # -- report -----------------------------------------------------------------------------------
 
 def parse_report(out: str) -> dict[str, tuple[int, float]]:

@@ -312,6 +312,23 @@ def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agen
     assert_user_error(proc, "--show-agents", *named)
 
 
+# -- fit and report mistakes -------------------------------------------------------------------
+
+def test_fit_of_a_binary_file(amble, tmp_path: Path) -> None:
+    path = tmp_path / "video.csv"
+    path.write_bytes(bytes(range(256)) * 4)
+    proc = amble("fit", path, "-o", tmp_path / "obs.yaml", "--window-s", 35)
+    assert_user_error(proc, str(path), "not UTF-8", "subject, action, start_s, end_s")
+    assert not (tmp_path / "obs.yaml").exists()
+
+
+def test_fit_output_that_cannot_be_written(amble, tmp_path: Path) -> None:
+    annotations = tmp_path / "ann.csv"
+    annotations.write_text("subject,action,start_s,end_s\ns01,yawn,1.0,3.0\n")
+    for output, fragments in (("/proc/x/obs.yaml", ("cannot write",)), ("obs.txt", (".yaml",))):
+        assert_user_error(amble("fit", annotations, "-o", output, "--window-s", 35), f"-o {output}", *fragments)
+
+
 # -- bus emulate ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("args, fragments", [

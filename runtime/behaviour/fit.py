@@ -58,6 +58,9 @@ def read_annotations(path: Path, catalog: Catalog, fmt: str = "auto", window_s: 
         lines = path.read_text(encoding="utf-8-sig").splitlines()
     except OSError as exc:
         raise InputError(f"{path}: cannot read the annotations: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}): "
+                         f"expected {_CSV_HEADER}, or ELAN tab-delimited text, saved as UTF-8") from None
     if fmt not in ("auto", "csv", "elan"):
         raise InputError(f"annotation format {fmt!r}: expected one of auto, csv, elan")
     header = _csv_header(lines)
@@ -90,6 +93,8 @@ def _read_csv(path: Path, lines: list[str], index: int, delimiter: str, names: l
         line = index + 1 + reader.line_num
         if not any(cell.strip() for cell in row):
             continue
+        if len(row) == 1:  # a row holding only the subject (seen doing nothing), without the empty cells
+            row = [row[0] if i == column["subject"] else "" for i in range(len(names))]
         if len(row) <= max(column.values()):
             raise InputError(f"{path}: line {line}: expected the columns {', '.join(names)}, got {row!r}")
         cell = {name: row[i].strip() for name, i in column.items()}
@@ -193,7 +198,8 @@ def _observations(path: Path, events: list[_Event], catalog: Catalog, window_s: 
 
 
 def write_observations(obs: Observations, path: Path) -> None:
-    """Save ``obs`` as an observations file (the configs/observations format); creates parent folders."""
+    """Save ``obs`` as an observations file (the configs/observations format); creates parent folders.
+    Raises InputError when the file cannot be written."""
     path = Path(path)
     windows = [float(w) for w in obs.window_s]
     lines = [
@@ -216,8 +222,11 @@ def write_observations(obs: Observations, path: Path) -> None:
         *(f"  {name}: {_flow({'mean': float(f'{mean_s:.4g}'), 'sd': float(f'{sd_s:.4g}')})}"  # 4 digits
           for name, mean_s, sd_s in zip(obs.actions, obs.duration_mean_s, obs.duration_sd_s)),
     ]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot write the observations to {path}: {exc.strerror or exc}") from None
 
 
 def _flow(value: list | dict) -> str:
