@@ -25,6 +25,7 @@ from runtime.output.progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "walk", "bus", "sim")  # bench/bench_NAME.py
+_PNG, _NPZ, _BVH = (".png",), (".npz",), (".bvh",)  # the file endings of the outputs
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -113,6 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (``amble check | head -1``): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, what a shell reports for a program killed by the closed pipe
+
+
+def _warn(message: str) -> None:
+    """One ``amble: warning:`` line on stderr: something the user may not expect; the command goes on."""
+    print(f"amble: warning: {message}", file=sys.stderr, flush=True)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -284,9 +290,18 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from runtime.output.files import check_writable
     from runtime.output.report import summarize, timeline
     from runtime.output.trace import read_trace
 
+    if args.until is not None and not 0 < args.until < float("inf"):
+        raise InputError(f"--until {args.until:g}: expected a time in s > 0 (the timeline starts at 0 s)")
+    if args.timeline:
+        check_writable(args.timeline, "--timeline", _PNG)
+    else:
+        for option, value in (("--until", args.until), ("--show-agents", args.show_agents)):
+            if value is not None:
+                _warn(f"{option} applies to --timeline only: no timeline is drawn; add --timeline PATH.png")
     header, events, summary = read_trace(args.trace)
     print(summarize(header, events, summary))
     if args.timeline:

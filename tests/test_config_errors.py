@@ -312,6 +312,19 @@ def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agen
     assert_user_error(proc, "--show-agents", *named)
 
 
+# -- warnings: one line, the run goes on --------------------------------------------------------
+
+def assert_warning(proc: Any, *fragments: str) -> str:
+    """Exit 0, no traceback, exactly one ``amble: warning:`` line on stderr, holding every fragment."""
+    detail = f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, detail
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("amble: warning: ")]
+    assert len(warnings) == 1, detail
+    for fragment in fragments:
+        assert fragment in warnings[0], f"{fragment!r} not in the warning\n{detail}"
+    return warnings[0]
+
+
 # -- fit and report mistakes -------------------------------------------------------------------
 
 def test_fit_of_a_binary_file(amble, tmp_path: Path) -> None:
@@ -327,6 +340,69 @@ def test_fit_output_that_cannot_be_written(amble, tmp_path: Path) -> None:
     annotations.write_text("subject,action,start_s,end_s\ns01,yawn,1.0,3.0\n")
     for output, fragments in (("/proc/x/obs.yaml", ("cannot write",)), ("obs.txt", (".yaml",))):
         assert_user_error(amble("fit", annotations, "-o", output, "--window-s", 35), f"-o {output}", *fragments)
+
+
+@pytest.fixture(scope="module")
+def a_trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A good trace of two agents (10 s, seed 3), shared by the report tests, which only read it."""
+    trace = tmp_path_factory.mktemp("trace") / "t.jsonl"
+    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "--agents", "2", "--seconds", "10", "--seed",
+                           "3", "--trace", str(trace)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return trace
+
+
+def _edit(trace: Path, out: Path, line: int, edit: Callable[[dict], None]) -> Path:
+    """A copy of the trace at ``out`` with one line's JSON object edited."""
+    import json
+    lines = trace.read_text().splitlines()
+    record = json.loads(lines[line - 1])
+    edit(record)
+    lines[line - 1] = json.dumps(record)
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+HAND_EDITS = [
+    ("header-n-agents-text", 1, _set("n_agents", value="two"), ("line 1", "n_agents", "'two'")),
+    ("header-no-rate", 1, lambda r: r.pop("rate_hz"), ("line 1", "rate_hz", "missing")),
+    ("header-too-few-presets", 1, _set("presets", value=["neutral"]), ("line 1", "presets", "2 names")),
+    ("header-no-actions", 1, lambda r: r.pop("actions"), ("line 1", "actions", "missing")),
+    ("event-agent-out-of-range", 3, _set("agent", value=7), ("line 3", "agent", "0..1", "7")),
+    ("event-unknown-action", 3, _set("action", value="fly"), ("line 3", "action", "'fly'", "yawn")),
+    ("event-time-text", 3, _set("t", value="soon"), ("line 3", "t", "'soon'")),
+    ("event-unknown-resource", 3, _set("resources", value=["tail"]), ("line 3", "resources", "head")),
+    ("event-unknown-kind", 3, _set("event", value="danced"), ("line 3", "event", "'danced'", "sampled")),
+    ("event-no-par", -1, lambda r: r.pop("par"), ("par", "missing")),
+    ("summary-expected-list", 0, _set("expected", value=[1, 2]), ("expected", "[1, 2]")),
+]
+
+
+@pytest.mark.parametrize("case", HAND_EDITS, ids=[c[0] for c in HAND_EDITS])
+def test_report_of_a_hand_edited_trace_names_the_line(amble, tmp_path: Path, a_trace: Path, case: tuple) -> None:
+    _, line, edit, fragments = case
+    n_lines = len(a_trace.read_text().splitlines())
+    line = {0: n_lines, -1: n_lines - 1}.get(line, line)  # 0: the summary, -1: the last event
+    edited = _edit(a_trace, tmp_path / "edited.jsonl", line, edit)
+    for args in ((), ("--timeline", tmp_path / "p.png")):
+        assert_user_error(amble("report", edited, *args), str(edited), f"line {line}", *fragments)
+    assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--until", "-5"), ("--until -5", "> 0")),
+    (("--until", "0"), ("--until 0", "> 0")),
+    (("--timeline", "x.xyz"), ("--timeline x.xyz", ".png")),
+    (("--timeline", "/proc/x/p.png"), ("--timeline /proc/x/p.png", "cannot write")),
+], ids=["until-negative", "until-0", "timeline-suffix", "timeline-unwritable"])
+def test_report_option_mistakes(amble, tmp_path: Path, a_trace: Path, args: tuple[str, ...],
+                                fragments: tuple[str, ...]) -> None:
+    assert_user_error(amble("report", a_trace, "--timeline", tmp_path / "p.png", *args), *fragments)
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_report_until_without_timeline_warns(amble, a_trace: Path) -> None:
+    assert_warning(amble("report", a_trace, "--until", 5), "--until", "--timeline")
 
 
 # -- bus emulate ------------------------------------------------------------------------------

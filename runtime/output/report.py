@@ -82,7 +82,8 @@ def timeline(header: dict[str, Any], events: list[dict[str, Any]], png: str | Pa
     end_s = max((e["t"] for e in events), default=1.0)
     until_s = min(until_s or end_s, end_s) or 1.0
     rows = [r for r in SINGLE if r is not Resource.LEGS]
-    colors = dict(zip(header["actions"], plt.get_cmap("tab10").colors))
+    palette = plt.get_cmap("tab10").colors
+    colors = {a: palette[i % len(palette)] for i, a in enumerate(header["actions"])}
     starts: dict[int, dict[str, Any]] = {}
     fig, ax = plt.subplots(figsize=(12, 1.0 + 0.32 * len(rows) * len(agents)))
     y_of = {(a, r.label): i for i, (a, r) in enumerate((a, r) for a in agents for r in rows)}

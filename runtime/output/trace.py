@@ -13,13 +13,14 @@ when asked (the loop asks at least once a second), so a killed run keeps its eve
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from runtime.base.errors import InputError
 from runtime.behaviour.par import Event, EventKind
-from runtime.behaviour.resources import labels
+from runtime.behaviour.resources import SINGLE, Resource, labels
 
 FORMAT = "amble-trace/1"
 
@@ -69,7 +70,8 @@ class TraceWriter:
 
 
 def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any] | None]:
-    """(header, events, summary or None) from a trace file; InputError if it is not one."""
+    """(header, events, summary or None) from a trace file; InputError naming the line and the field of
+    anything a reader relies on that is missing or wrong (a trace edited by hand), or if it is not a trace."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
@@ -77,20 +79,101 @@ def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], 
         raise InputError(f"cannot read trace {path}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not an amble trace (not UTF-8 text)") from None
-    records = []
+    records: list[tuple[int, dict[str, Any]]] = []
     for number, text in enumerate(lines, 1):
         if not text.strip():
             continue
         try:
-            records.append(json.loads(text))
+            record = json.loads(text)
         except json.JSONDecodeError:
             if number == len(lines):  # a run killed mid-write leaves a partial last line
                 break
             raise InputError(f"{path}: line {number} is not JSON; is this an amble trace?") from None
-        if not isinstance(records[-1], dict):
+        if not isinstance(record, dict):
             raise InputError(f"{path}: line {number} is not a JSON object; is this an amble trace?")
-    if not records or records[0].get("format") != FORMAT:
+        records.append((number, record))
+    if not records or records[0][1].get("format") != FORMAT:
         raise InputError(f"{path}: not an amble trace (line 1 must be a header with format {FORMAT!r})")
-    header, body = records[0], records[1:]
-    summary = body.pop() if body and body[-1].get("event") == "summary" else None
-    return header, body, summary
+    _Fields(path, *records[0]).header()
+    header, body = records[0][1], records[1:]
+    summary = None
+    if body and body[-1][1].get("event") == "summary":
+        number, summary = body.pop()
+        _Fields(path, number, summary).summary(header)
+    for number, record in body:
+        _Fields(path, number, record).event(header)
+    return header, [record for _, record in body], summary
+
+
+_QUEUES = ("planned", "subconscious")
+_BODY_RESOURCES = tuple(r.label for r in SINGLE if r is not Resource.LEGS)
+
+
+class _Fields:
+    """Checks of one trace line's fields, each failure an InputError naming file, line, field and value."""
+
+    def __init__(self, path: Path, line: int, record: dict[str, Any]) -> None:
+        self.path, self.line, self.record = path, line, record
+
+    def bad(self, key: str, expected: str) -> InputError:
+        found = repr(self.record[key]) if key in self.record else "nothing (the key is missing)"
+        found = found if len(found) <= 80 else found[:77] + "..."
+        return InputError(f"{self.path}: line {self.line}: {key}: expected {expected}, got {found} "
+                          "(was the trace edited? write it anew with amble run)")
+
+    def number(self, key: str, lo: float = 0.0, lo_open: bool = False) -> None:
+        v = self.record.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo \
+                or (lo_open and v == lo):
+            raise self.bad(key, f"a number {'>' if lo_open else '>='} {lo:g}")
+
+    def integer(self, key: str, lo: int = 0, hi: int | None = None) -> None:
+        v = self.record.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+            raise self.bad(key, f"an integer {lo}..{hi}" if hi is not None else f"an integer >= {lo}")
+
+    def strings(self, key: str, choices: Sequence[str] | None = None, length: int | None = None) -> None:
+        v = self.record.get(key)
+        if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v) \
+                or (choices is not None and not set(v) <= set(choices)) or (length is not None and len(v) != length):
+            count = f"{length} " if length is not None else "a non-empty list of "
+            raise self.bad(key, count + (f"names from {', '.join(choices)}" if choices is not None else "names"))
+
+    def choice(self, key: str, choices: Sequence[str]) -> None:
+        if self.record.get(key) not in choices:
+            raise self.bad(key, f"one of {', '.join(choices)}")
+
+    def rates(self, key: str, actions: Sequence[str]) -> None:
+        v = self.record.get(key)
+        if not isinstance(v, dict) or not all(isinstance(r, (int, float)) and not isinstance(r, bool) and r >= 0
+                                              for r in v.values()) or not set(v) <= set(actions):
+            raise self.bad(key, "a mapping of the header's actions to numbers >= 0")
+
+    def header(self) -> None:
+        self.integer("n_agents", 1)
+        self.number("rate_hz", lo_open=True)
+        self.integer("seed")
+        if not isinstance(self.record.get("backend"), str):
+            raise self.bad("backend", "a backend name")
+        self.strings("actions")
+        self.strings("presets", length=self.record["n_agents"])
+        self.rates("initial_rates_hz", self.record["actions"])
+
+    def event(self, header: dict[str, Any]) -> None:
+        kinds = [k.value for k in EventKind]
+        self.choice("event", [*kinds, "fault"])
+        self.number("t")
+        if self.record["event"] == "fault":
+            for key in ("kind", "joint"):
+                if not isinstance(self.record.get(key), str):
+                    raise self.bad(key, "a string")
+            return
+        self.integer("agent", 0, header["n_agents"] - 1)
+        self.choice("action", header["actions"])
+        self.choice("queue", _QUEUES)
+        self.strings("resources", _BODY_RESOURCES)
+        self.integer("par")
+
+    def summary(self, header: dict[str, Any]) -> None:
+        self.number("t")
+        self.rates("expected", header["actions"])
