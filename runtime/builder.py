@@ -15,6 +15,8 @@ shipped ones (``configs=DIR``, the CLI's ``--configs``).
 
 from __future__ import annotations
 
+import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,7 @@ import numpy as np
 from drivers import registry
 from drivers.backend import Backend
 from runtime.base import config
-from runtime.base.errors import InputError
+from runtime.base.errors import AmbleWarning, InputError
 from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
 from runtime.behaviour.catalog import load_catalog
 from runtime.behaviour.distribution import load_distribution
@@ -39,6 +41,32 @@ from runtime.body.walk import load_walk
 from runtime.loop import Runtime
 
 Name = str | Path
+
+# Peak memory per agent of build + open + 30 ticks, bytes: behaviour only, and animated (key: animate).
+# Measured with tracemalloc as the slope between two crowds (2,000 and 12,000 agents behaviour-only: 678 B;
+# 400 and 2,400 animated: 8,583 B), and as the growth of the resident size (200,000 behaviour-only: 685 B;
+# 20,000 animated: 9,800 B); rounded up.
+BYTES_PER_AGENT = {False: 800, True: 10_000}
+
+
+def available_memory_bytes() -> int | None:
+    """Memory a new allocation can get without swapping: MemAvailable of /proc/meminfo (Linux), else free
+    physical pages (os.sysconf); None when neither can be read."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def gigabytes(n_bytes: float) -> str:
+    """A memory size for a message: ``'2.3 GB'``, ``'2,000 GB'``."""
+    return f"{n_bytes / 1e9:,.0f} GB" if n_bytes >= 1e11 else f"{n_bytes / 1e9:.3g} GB"
 
 
 def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = None, *, seed: int = 0,
@@ -64,6 +92,14 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
         raise InputError(f"the number of agents must be an integer of at least 1, got {n_agents!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"the seed must be a whole number of 0 or more, got {seed!r}")
+    if len(names) > n:
+        warnings.warn(f"{len(names)} agent presets for {n} agent(s): {', '.join(names[n:])} not used "
+                      f"(ask for {len(names)} agents to use every preset)", AmbleWarning, stacklevel=2)
+    available, per_agent = available_memory_bytes(), BYTES_PER_AGENT[bool(animate)]
+    if available is not None and n * per_agent > available:
+        raise InputError(f"{n:,} agents need about {gigabytes(n * per_agent)} of memory ({per_agent:,} bytes each"
+                         f"{', animated' if animate else ''}), more than the {gigabytes(available)} available: "
+                         f"use at most {available // per_agent:,} agents")
     with config.overlay(configs):
         catalog = load_catalog(config.find("actions.yaml"))
         distribution = load_distribution(observations, catalog)

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
+import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,13 +22,15 @@ from drivers.dynamixel import bus_cli  # noqa: E402
 
 from drivers.backend import Reports  # noqa: E402
 from runtime.base import config  # noqa: E402
-from runtime.base.errors import AmbleError, InputError  # noqa: E402
+from runtime.base.errors import AmbleError, AmbleWarning, InputError  # noqa: E402
 from runtime.check import KINDS  # noqa: E402
 from runtime.output.progress import ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "walk", "bus", "sim")  # bench/bench_NAME.py
 _PNG, _NPZ, _BVH = (".png",), (".npz",), (".bvh",)  # the file endings of the outputs
+_VIDEO = (".mp4", ".gif")  # sim.render.FORMATS, named here so a run without the sim does not import it
+_OVERRUN_WARNING = 0.1  # warn at the end of a real-time run when more than this fraction of ticks overran
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -101,6 +106,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _show_warning
+    warnings.simplefilter("always", AmbleWarning)
     try:
         args = _parser().parse_args(argv)
         return {"run": _run, "check": _check, "fit": _fit, "report": _report,
@@ -121,96 +128,211 @@ def _warn(message: str) -> None:
     print(f"amble: warning: {message}", file=sys.stderr, flush=True)
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: object = None, line: str | None = None) -> None:
+    """``warnings.showwarning`` for the CLI: an AmbleWarning is one ``amble: warning:`` line; others as usual."""
+    if issubclass(category, AmbleWarning):
+        _warn(str(message))
+    else:
+        _PYTHON_SHOW_WARNING(message, category, filename, lineno, file, line)  # type: ignore[arg-type]
+
+
+_PYTHON_SHOW_WARNING = warnings.showwarning
+
+
 def _run(args: argparse.Namespace) -> int:
-    from runtime.builder import build
+    """``amble run``. Everything the options decide is checked before the run's first tick, and no
+    output file is touched until the body is open; an interrupted run writes what it has."""
+    from runtime.builder import available_memory_bytes, build
     from runtime.output.samples import JointRecorder
     from runtime.output.trace import TraceWriter
 
-    for name, value in (("--seconds", args.seconds), ("--rate", args.rate)):
-        if not 0 < value < float("inf"):
-            raise InputError(f"{name} must be a positive number, got {value:g}")
-    args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
-    if (args.scene or args.render or args.gui) and args.backend != "sim":
-        raise InputError("--scene, --render and --gui apply to --backend sim only")
+    _check_run_options(args)
+    available = available_memory_bytes()  # before the agents take their share
     options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud)) if v is not None}
-    if options and args.backend != "dynamixel":
-        raise InputError("--rig, --port and --baud apply to --backend dynamixel only")
     if args.backend == "sim":
         options["gui"] = args.gui
-    if args.agents < 1:
-        raise InputError(f"--agents must be at least 1, got {args.agents}")
     rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
                observations=args.observations, script=args.script, individual=not args.identical,
                configs=args.configs, **options)
     backend, agents = rt.backend, rt.agents
-    size_px = (0, 0)
-    if args.render:
-        from sim.render import check_path, parse_size
-        size_px = parse_size(args.render_size) if args.render_size else backend.scene.camera.size_px
-        check_path(args.render, size_px)
+    _check_memory(args, rt, available)
+    size_px = _check_render(args, backend) if args.render else (0, 0)
+    n_ticks = round(args.seconds * args.rate)
+    if late := [p for p in rt.planned if p.at_s > n_ticks / args.rate + 1e-9]:
+        _warn(f"--script {args.script}: {len(late)} planned action(s) after the run's end at {args.seconds:g} s "
+              f"(the first at {late[0].at_s:g} s) will not run; give --seconds more than {late[-1].at_s:g}")
+    if args.backend == "dynamixel":
+        if text := bus_cli.rate_warning(len(backend.rig.joints), backend.baud_bps,
+                                        backend.rig.bus.return_delay_us * 1e-6, args.rate):
+            _warn(text)
     realtime = args.realtime or args.gui or backend.wall_clock  # hardware follows the wall clock
-    if not 0 <= args.view_agent < args.agents:
-        raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
-    rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
     # SIGTERM ends the run like Ctrl-C: through the finally below (or open's own clean-up), so the body is left safe.
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    try:
-        rt.open()
-    except BaseException:
-        rt.trace.close()
-        raise
-    if args.joints or args.bvh or args.plot:
-        rt.recorder = JointRecorder(args.joints, rt.joint_names, tuple(j.name for j in backend.joints))
+    rt.open()  # only now, with the body open, is any output file created or replaced
     status = backend.status if isinstance(backend, Reports) else None
-    progress = _Progress(args.seconds, status)
-    on_tick: list[Callable[[object], None]] = []
-    if args.render:  # the video's progress bar replaces the plain one
-        from sim.render import Recording
-        progress = Recording(backend, args.render, args.seconds, size_px, agents.presets)
-    if args.gui:
-        from sim.gui import EmotionSliders
-        on_tick.append(EmotionSliders(backend, agents, args.view_agent))
-    on_tick.append(progress)
+    progress = None
+    interrupted: BaseException | None = None
+    wall_s = 0.0
     try:
-        stats = rt.run(args.seconds, realtime=realtime, on_tick=lambda r: [f(r) for f in on_tick])
+        rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
+        if args.joints or args.bvh or args.plot:
+            rt.recorder = JointRecorder(args.joints, rt.joint_names, tuple(j.name for j in backend.joints))
+        on_tick: list[Callable[[object], None]] = []
+        if args.render:  # the video's progress bar replaces the plain one
+            from sim.render import Recording
+            progress = Recording(backend, args.render, args.seconds, size_px, agents.presets)
+        else:
+            progress = _Progress(args.seconds, status)
+        if args.gui:
+            from sim.gui import EmotionSliders
+            on_tick.append(EmotionSliders(backend, agents, args.view_agent))
+        on_tick.append(progress)  # type: ignore[arg-type]
+        started = time.monotonic()
+        try:
+            rt.run(args.seconds, realtime=realtime, on_tick=lambda r: [f(r) for f in on_tick])
+        except (KeyboardInterrupt, SystemExit) as exc:  # Ctrl-C, or SIGTERM through the handler above
+            interrupted = exc
+        wall_s = time.monotonic() - started
     finally:
-        rt.close()
-        progress.done()
+        try:
+            rt.close()
+        finally:
+            if progress is not None:
+                progress.done()  # type: ignore[attr-defined]
+    stats = rt.stats
     print(f"ran {agents.n} agent(s) for {rt.t_s:.1f} s at {args.rate:g} Hz: {stats.ticks} ticks"
           + (f", {stats.overruns} overruns" if realtime else ""))
     if status is not None:
         print(f"{args.backend}: {status()}")
-    print(f"trace: {args.trace}")
-    if args.render:
-        print(f"video: {args.render} ({progress.frames} frames at {progress.fps:g} fps, {size_px[0]}x{size_px[1]})")
-    if rt.recorder is not None:
-        _write_motion(args, rt)
+    written = _write_results(args, rt, progress, size_px)
+    if interrupted is not None:
+        print(f"amble: interrupted at {rt.t_s:.1f} s: wrote {', '.join(map(str, written))}", file=sys.stderr)
+        return 130 if isinstance(interrupted, KeyboardInterrupt) else int(interrupted.code or 1)
+    if realtime and stats.overruns > _OVERRUN_WARNING * stats.ticks:
+        kept_hz = stats.ticks / max(wall_s, 1e-9)
+        _warn(f"{stats.overruns} of {stats.ticks} ticks overran: the {args.backend} body could not keep "
+              f"--rate {args.rate:g} (it kept about {kept_hz:.0f} ticks/s); use --rate {max(int(kept_hz), 1)} "
+              "or lower")
     return 0
 
 
-def _write_motion(args: argparse.Namespace, rt: object) -> None:
-    """The optional outputs made from the recorded joint samples: npz, BVH, key-frame picture."""
+def _check_run_options(args: argparse.Namespace) -> None:
+    """Refuse what the command line alone shows to be wrong, before anything is built or opened."""
+    from runtime.output.files import check_writable
+
+    for name, value in (("--seconds", args.seconds), ("--rate", args.rate)):
+        if not 0 < value < float("inf"):
+            raise InputError(f"{name} must be a positive number, got {value:g}")
+    if round(args.seconds * args.rate) < 1:
+        raise InputError(f"--seconds {args.seconds:g} at --rate {args.rate:g} makes no tick: a run needs at least "
+                         f"one tick; give --seconds {1 / args.rate:.4g} or more (one tick at {args.rate:g} Hz), "
+                         f"or --rate {1 / args.seconds:.4g} or more")
+    if args.agents < 1:
+        raise InputError(f"--agents must be at least 1, got {args.agents}")
+    if not 0 <= args.view_agent < args.agents:
+        raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
+    args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
+    if (args.scene or args.render or args.gui) and args.backend != "sim":
+        raise InputError("--scene, --render and --gui apply to --backend sim only")
+    if args.render_size and not args.render:
+        _warn(f"--render-size {args.render_size} applies to --render only: no video is made; add --render PATH.mp4")
+    if any(v is not None for v in (args.rig, args.port, args.baud)) and args.backend != "dynamixel":
+        raise InputError("--rig, --port and --baud apply to --backend dynamixel only")
+    bus_cli.check_baud("--baud", args.baud)
+    check_writable(args.trace, "--trace")
+    for option, path, suffixes in (("--joints", args.joints, _NPZ), ("--bvh", args.bvh, _BVH),
+                                   ("--plot", args.plot, _PNG), ("--render", args.render, _VIDEO)):
+        if path is not None:
+            check_writable(path, option, suffixes)
+    outputs = [Path(p).resolve() for p in (args.trace, args.joints, args.bvh, args.plot, args.render) if p]
+    if len(set(outputs)) < len(outputs):
+        raise InputError("--trace, --joints, --bvh, --plot and --render name the same file twice; give each its own")
+
+
+
+def _check_memory(args: argparse.Namespace, rt: object, available: int | None) -> None:
+    """Refuse a run whose agents and recorded joint samples will not fit in the memory that was available
+    before they were built (bytes; None: unknown, not checked)."""
+    from runtime.builder import BYTES_PER_AGENT, gigabytes
+    from runtime.output.samples import JointRecorder
+
+    if available is None:
+        return
+    agents_bytes = args.agents * BYTES_PER_AGENT[True]
+    samples_bytes = 0
+    if args.joints or args.bvh or args.plot:
+        n_measured = len(rt.backend.joints) if rt.backend is not None else 0  # type: ignore[attr-defined]
+        samples_bytes = JointRecorder.bytes_needed(round(args.seconds * args.rate), args.agents,
+                                                   len(rt.joint_names), n_measured)  # type: ignore[attr-defined]
+    if agents_bytes + samples_bytes > available:
+        samples = (f" and {gigabytes(samples_bytes)} for the joint samples that --joints, --bvh and --plot keep "
+                   "of every tick") if samples_bytes else ""
+        raise InputError(f"--agents {args.agents} for --seconds {args.seconds:g} needs about "
+                         f"{gigabytes(agents_bytes + samples_bytes)} of memory ({gigabytes(agents_bytes)} for the "
+                         f"agents{samples}), more than the {gigabytes(available)} available: run fewer agents"
+                         + (" or fewer seconds" if samples_bytes else ""))
+
+
+def _check_render(args: argparse.Namespace, backend: object) -> tuple[int, int]:
+    """The video's size, once the sim's scene is known; refuses a size MP4 cannot take and a video of no frame."""
+    from sim.render import check_path, parse_size
+
+    camera = backend.scene.camera  # type: ignore[attr-defined]
+    size_px = parse_size(args.render_size) if args.render_size else camera.size_px
+    check_path(args.render, size_px)
+    if math.floor(args.seconds * camera.fps + 1e-9) < 1:
+        raise InputError(f"--render {args.render}: --seconds {args.seconds:g} is shorter than one frame at the "
+                         f"scene's {camera.fps:g} fps; give --seconds {1 / camera.fps:.4g} or more")
+    return size_px
+
+
+def _write_results(args: argparse.Namespace, rt: object, progress: object, size_px: tuple[int, int]) -> list[str]:
+    """Say what the run wrote (the trace, the video) and write what is made from the joint samples;
+    returns the paths written."""
+    print(f"trace: {args.trace}")
+    written = [args.trace]
+    if args.render and progress.frames:  # type: ignore[attr-defined]
+        print(f"video: {args.render} ({progress.frames} frames at {progress.fps:g} fps, "  # type: ignore[attr-defined]
+              f"{size_px[0]}x{size_px[1]})")
+        written.append(args.render)
+    if rt.recorder is not None:  # type: ignore[attr-defined]
+        written += _write_motion(args, rt)
+    return written
+
+
+def _write_motion(args: argparse.Namespace, rt: object) -> list[str]:
+    """The optional outputs made from the recorded joint samples: npz, BVH, key-frame picture. Returns their paths."""
     from runtime.output.trace import read_trace
 
-    samples = rt.recorder.arrays()  # type: ignore[attr-defined]
+    recorder = rt.recorder  # type: ignore[attr-defined]
+    if not len(recorder):
+        _warn("--joints, --bvh and --plot not written: no tick ran")
+        return []
+    samples = recorder.arrays()
     skeleton = getattr(rt.animation, "sk", None)  # type: ignore[attr-defined]
+    written = []
     if args.joints:
-        rt.recorder.save(samples)  # type: ignore[attr-defined]
+        recorder.save(samples)
         print(f"joints: {args.joints}")
+        written.append(args.joints)
     if skeleton is None:
-        return
+        return written
     k = args.view_agent
     if args.bvh:
         from runtime.output.bvh import write_bvh
         write_bvh(args.bvh, skeleton, samples["targets_rad"][:, k].astype(float), samples["root_m"][:, k],
                   samples["heading_rad"][:, k], rt.period_s)  # type: ignore[attr-defined]
         print(f"bvh: {args.bvh} (agent {k})")
+        written.append(args.bvh)
     if args.plot:
         from runtime.output.plot import key_frames
         _, events, _ = read_trace(args.trace)
         key_frames(skeleton, samples, events, args.plot, k,
                    title=f"amble: agent {k} ({rt.agents.presets[k]})")  # type: ignore[attr-defined]
         print(f"plot: {args.plot} (agent {k})")
+        written.append(args.plot)
+    return written
 
 
 class _Progress:

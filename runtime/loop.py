@@ -101,6 +101,11 @@ class Runtime:
         return self._k * self.period_s
 
     @property
+    def planned(self) -> tuple[PlannedAction, ...]:
+        """The script's planned actions not yet queued, by time."""
+        return tuple(self._script)
+
+    @property
     def joint_names(self) -> tuple[str, ...]:
         """The names of the columns of ``targets_rad``."""
         return tuple(j.name for j in self.animation.joints)

@@ -148,28 +148,45 @@ class Renderer:
 
 
 class VideoWriter:
-    """Frames to an MP4 (imageio-ffmpeg) or a GIF (Pillow)."""
+    """Frames to an MP4 (imageio-ffmpeg) or a GIF (Pillow). Any failure to write is an InputError naming the file."""
 
     def __init__(self, path: str | Path, fps: float) -> None:
         import imageio.v2 as imageio
 
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.path.suffix.lower() == ".gif":  # GIF stores frame times in hundredths of a second
-            self._writer = imageio.get_writer(self.path, mode="I", duration=1000.0 / fps, loop=0)
-        else:
-            self._writer = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p",
-                                              macro_block_size=1)
         self.frames = 0
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if self.path.suffix.lower() == ".gif":  # GIF stores frame times in hundredths of a second
+                self._writer = imageio.get_writer(self.path, mode="I", duration=1000.0 / fps, loop=0)
+            else:
+                self._writer = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=7,
+                                                  pixelformat="yuv420p", macro_block_size=1)
+        except OSError as exc:
+            raise self._cannot(exc) from None
+
+    def _cannot(self, exc: OSError | str) -> InputError:
+        reason = exc.strerror or exc if isinstance(exc, OSError) else exc
+        return InputError(f"cannot write the video to {self.path}: {reason} (give another --render path)")
 
     def append(self, frame: np.ndarray) -> None:
-        self._writer.append_data(frame)
+        try:
+            self._writer.append_data(frame)
+        except OSError as exc:  # ffmpeg gone (its output could not be written): a broken pipe
+            raise self._cannot(exc) from None
         self.frames += 1
 
     def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        """Finish the file; ffmpeg failing at the end leaves no file, which is an error too."""
+        if self._writer is None:
+            return
+        writer, self._writer = self._writer, None
+        try:
+            writer.close()
+        except OSError as exc:
+            raise self._cannot(exc) from None
+        if self.frames and not (self.path.is_file() and self.path.stat().st_size):
+            raise self._cannot("the encoder wrote nothing")
 
 
 class Recording:

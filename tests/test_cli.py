@@ -10,8 +10,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 import zipfile
 from collections import Counter
 from collections.abc import Callable
@@ -350,6 +352,55 @@ def test_script_puts_planned_actions_on_the_planned_queue(amble, tmp_path: Path)
         if finished and "duration_s" in entry:
             assert finished[0]["t"] - started[0]["t"] == pytest.approx(entry["duration_s"], abs=period_s + 1e-6)
     assert not [e for e in events if e["queue"] == "planned" and e["event"] == "sampled"]
+
+
+# -- nothing lost: failed starts and interrupted runs ------------------------------------------
+
+@pytest.mark.parametrize("failure", [
+    ("--backend", "dynamixel", "--port", "/dev/nonexistent"),
+    ("--render", "/proc/x/v.mp4"),
+    ("--seconds", "0.001"),
+], ids=["bus-port-missing", "render-unwritable", "no-tick"])
+def test_a_failed_start_leaves_the_last_results_as_they_were(amble, tmp_path: Path, failure: tuple[str, ...]) -> None:
+    """The default trace path is shared by every run: a run that cannot start must not wipe the last one."""
+    ok(amble("run", "--agents", 2, "--seconds", 3, "--joints", "j.npz"))
+    trace, joints = tmp_path / "out" / "trace.jsonl", tmp_path / "j.npz"
+    before = trace.read_bytes(), joints.read_bytes()
+    assert before[0].count(b"\n") > 2, "the first run wrote no events"
+    proc = amble("run", "--seconds", 3, "--joints", "j.npz", *failure)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert (trace.read_bytes(), joints.read_bytes()) == before
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_run_writes_what_it_has(tmp_path: Path, signum: int, code: int) -> None:
+    trace, joints, bvh, plot = (tmp_path / name for name in ("t.jsonl", "x.npz", "m.bvh", "k.png"))
+    args = ("run", "--agents", 3, "--seconds", 3600, "--seed", 4, "--trace", trace, "--joints", joints,
+            "--bvh", bvh, "--plot", plot, "--view-agent", 1)
+    proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *map(str, args)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while proc.poll() is None and not (trace.exists() and trace.read_text().count("\n") >= 3):
+            time.sleep(0.05)  # the trace reaches the disk at least once a second
+        assert proc.poll() is None, "the run ended before it was interrupted"
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode == code, err
+    assert "Traceback" not in err, err
+    (said,) = [line for line in err.splitlines() if line.startswith("amble: interrupted at ")]
+    for path in (trace, joints, bvh, plot):
+        assert str(path) in said, said
+    with np.load(joints) as npz:
+        times, targets = npz["times"], npz["targets_rad"]
+    assert len(times) > 0 and targets.shape == (len(times), 3, 88) and np.all(np.diff(times) > 0)
+    assert f"Frames: {len(times)}\n" in bvh.read_text()
+    assert plot.read_bytes()[:8] == PNG_SIGNATURE
+    header, *events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert header["n_agents"] == 3 and events and events[-1]["event"] != "summary"
+    report = ok(subprocess.run([sys.executable, "-m", "runtime.cli", "report", trace], cwd=tmp_path,
+                               capture_output=True, text=True, timeout=300))
+    assert "approximate" in report.stdout
 
 
 def test_fit_reads_a_row_holding_only_the_subject(amble, tmp_path: Path) -> None:

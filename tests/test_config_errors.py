@@ -312,6 +312,80 @@ def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agen
     assert_user_error(proc, "--show-agents", *named)
 
 
+# -- mistakes refused before the run starts (no output file is touched) -----------------------
+
+def assert_refused_untouched(proc: Any, trace: Path, *fragments: str) -> str:
+    """A user error, and the run's trace never created: refused before the run started."""
+    message = assert_user_error(proc, *fragments)
+    assert not trace.exists(), f"{trace} was written although the run was refused"
+    return message
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--seed", "-1"), ("seed", "-1")),
+    (("--seconds", "0.001"), ("--seconds 0.001", "at least one tick", "0.03333")),
+    (("--rate", "1e-6"), ("--rate 1e-06", "at least one tick", "--rate 1 or more")),
+    (("--seconds", "0.001", "--joints", "j.npz", "--bvh", "m.bvh", "--plot", "k.png"), ("at least one tick",)),
+    (("--plot", "k.xyz"), ("--plot k.xyz", ".png", "k.png")),
+    (("--bvh", "m.txt"), ("--bvh m.txt", ".bvh")),
+    (("--bvh", "/proc/x/m.bvh"), ("--bvh /proc/x/m.bvh", "cannot write")),
+    (("--joints", "/proc/x/j.npz"), ("--joints /proc/x/j.npz", "cannot write")),
+    (("--joints", "same.npz", "--trace", "same.npz"), ("same file",)),
+    (("--agents", "200000000"), ("200,000,000 agents", "GB", "available", "at most")),
+    (("--agents", "100", "--seconds", "1e7", "--joints", "j.npz"), ("joint samples", "GB", "fewer seconds")),
+    (("--backend", "dynamixel", "--baud", "0"), ("--baud 0", "57600", "1000000")),
+], ids=["seed-negative", "seconds-below-one-tick", "rate-below-one-tick", "no-tick-with-motion-outputs",
+        "plot-suffix", "bvh-suffix", "bvh-unwritable", "joints-unwritable", "same-file-twice", "agents-out-of-memory",
+        "samples-out-of-memory", "baud-0"])
+def test_run_refuses_before_it_starts(amble, tmp_path: Path, args: tuple[str, ...], fragments: tuple[str, ...]) -> None:
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, *args)
+    assert_refused_untouched(proc, trace, *fragments)
+
+
+def test_output_path_that_is_a_folder_is_refused(amble, tmp_path: Path) -> None:
+    (tmp_path / "out" / "somedir.png").mkdir(parents=True)
+    (tmp_path / "d.mp4").mkdir()
+    trace = tmp_path / "t.jsonl"
+    for option, path in (("--plot", "out/somedir.png"), ("--render", "d.mp4"), ("--trace", "out")):
+        proc = amble("run", "--seconds", 1, "--trace", trace, option, path)
+        assert_refused_untouched(proc, trace, f"{option} {path}", "is a folder")
+    assert_refused_untouched(amble("run", "--seconds", 1, "--trace", trace, "--plot", "out/somedir"), trace,
+                             "--plot out/somedir", ".png")
+    assert not (tmp_path / "out" / "somedir.png.png").exists() and list((tmp_path / "out").iterdir()) == \
+        [tmp_path / "out" / "somedir.png"]
+
+
+def test_output_under_a_file_is_refused_and_leaves_no_folder(amble, tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("a file, not a folder\n")
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, "--bvh", tmp_path / "notes.txt" / "sub" / "m.bvh")
+    assert_refused_untouched(proc, trace, "--bvh", "not a folder")
+    # The path passes the check (its folders are made and removed again); the bus then fails to open.
+    proc = amble("run", "--seconds", 1, "--trace", trace, "--bvh", tmp_path / "new" / "deeper" / "m.bvh",
+                 "--backend", "dynamixel", "--port", tmp_path / "no-such-port")
+    assert "no-such-port" in assert_user_error(proc, max_lines=2)  # the rig logs its mapping first
+    assert not trace.exists()
+    assert not (tmp_path / "new").exists(), "the writability check left a folder behind"
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--render", "v.mp4", "--seconds", "0.05"), ("--render v.mp4", "one frame", "15 fps", "0.06667")),
+    (("--render", "/proc/x/v.mp4"), ("--render /proc/x/v.mp4", "cannot write")),
+], ids=["render-shorter-than-a-frame", "render-unwritable"])
+def test_render_mistakes_are_refused_before_the_run(amble, tmp_path: Path, args: tuple[str, ...],
+                                                    fragments: tuple[str, ...]) -> None:
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, *args)
+    assert_refused_untouched(proc, trace, *fragments)
+    assert not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_trace_that_cannot_be_written_is_an_error_naming_it(amble, tmp_path: Path) -> None:
+    assert_user_error(amble("run", "--seconds", 1, "--trace", "/dev/full"), "/dev/full", "No space left", "--trace")
+
+
 # -- warnings: one line, the run goes on --------------------------------------------------------
 
 def assert_warning(proc: Any, *fragments: str) -> str:
@@ -323,6 +397,62 @@ def assert_warning(proc: Any, *fragments: str) -> str:
     for fragment in fragments:
         assert fragment in warnings[0], f"{fragment!r} not in the warning\n{detail}"
     return warnings[0]
+
+
+def test_more_presets_than_agents_warns(amble, tmp_path: Path) -> None:
+    proc = amble("run", "--agent", "happy,sad,angry", "--agents", 1, "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "3 agent presets for 1 agent", "sad, angry", "3 agents")
+    assert ok_run(amble("run", "--agent", "happy,sad", "--agents", 3, "--seconds", 1, "--trace", tmp_path / "u.jsonl"))
+
+
+def ok_run(proc: Any) -> bool:
+    """A run that ends well and warns of nothing."""
+    assert proc.returncode == 0 and "amble: warning" not in proc.stderr, proc.stderr
+    return True
+
+
+def test_planned_action_after_the_end_warns(amble, tmp_path: Path) -> None:
+    script = write(tmp_path / "plan.yaml", {"actions": [{"at_s": 1.0, "action": "yawn"},
+                                                        {"at_s": 50.0, "action": "look_down"}]})
+    proc = amble("run", "--script", script, "--seconds", 2, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "--script", "1 planned action(s) after the run's end at 2 s", "50 s", "--seconds more than 50")
+    assert ok_run(amble("run", "--script", script, "--seconds", 50, "--trace", tmp_path / "u.jsonl"))
+
+
+def test_render_size_without_render_warns(amble, tmp_path: Path) -> None:
+    proc = amble("run", "--render-size", "320x240", "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "--render-size 320x240", "--render")
+
+
+def test_new_action_without_observations_warns(amble, tmp_path: Path) -> None:
+    catalog = shipped("actions.yaml")
+    catalog["actions"]["wave"] = copy.deepcopy(catalog["actions"]["gesture_beat"])
+    write(tmp_path / "mine" / "actions.yaml", catalog)
+    proc = amble("run", "--configs", tmp_path / "mine", "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "observations/default.yaml", "no observations of wave", "rate is 0")
+    observations = shipped("observations/default.yaml")
+    observations["counts"]["wave"] = [1] * len(observations["subjects"])
+    write(tmp_path / "mine" / "observations" / "default.yaml", observations)
+    assert ok_run(amble("run", "--configs", tmp_path / "mine", "--seconds", 1, "--trace", tmp_path / "u.jsonl"))
+
+
+def test_an_overrunning_real_time_run_warns_at_the_end(amble, tmp_path: Path) -> None:
+    """No tick of Python takes 1 us: at 1 MHz nearly every tick overruns."""
+    proc = amble("run", "--realtime", "--rate", "1000000", "--seconds", "0.05", "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "ticks overran", "--rate 1e+06", "or lower")
+
+
+def test_a_rig_rate_faster_than_its_bus_warns_at_start(amble, tmp_path: Path) -> None:
+    """14 servos at 1 Mbps need 2.32 ms of wire per cycle: 1000 Hz cannot be kept, 100 Hz can."""
+    proc = amble("run", "--backend", "dynamixel", "--port", "emulated", "--rate", 1000, "--seconds", "0.2",
+                 "--trace", tmp_path / "t.jsonl")
+    first = [line for line in proc.stderr.splitlines() if line.startswith("amble: warning: ")][0]
+    assert proc.returncode == 0 and "--rate 1000" in first and "2.32 ms" in first and "--rate 431" in first, \
+        proc.stderr
+    assert proc.stderr.index(first) < proc.stderr.index("torque on"), "warned after the rig started"
+    slow = amble("run", "--backend", "dynamixel", "--port", "emulated", "--rate", 30, "--seconds", "0.2",
+                 "--trace", tmp_path / "u.jsonl")
+    assert slow.returncode == 0 and "cannot keep" not in slow.stderr, slow.stderr
 
 
 # -- fit and report mistakes -------------------------------------------------------------------

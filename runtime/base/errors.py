@@ -29,3 +29,8 @@ class InputError(AmbleError):
 
 class BusError(AmbleError):
     """A servo bus cannot be used: the port will not open, no servo answers, or a model is unknown."""
+
+
+class AmbleWarning(UserWarning):
+    """Something a user may not expect that does not stop the run (a preset without an agent, an action
+    that can never fire). Raised with ``warnings.warn``; the CLI prints it as one ``amble: warning:`` line."""

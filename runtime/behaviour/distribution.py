@@ -11,6 +11,7 @@ crowd is not a crowd of clones.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +19,7 @@ import numpy as np
 from scipy import optimize, special, stats
 
 from runtime.base import config
+from runtime.base.errors import AmbleWarning
 from .catalog import Catalog
 
 _MAX_LOG_SHAPE = 12.0  # k above e**12 is indistinguishable from no dispersion
@@ -80,7 +82,7 @@ class Distribution:
 
 
 def load_observations(name_or_path: str | Path, catalog: Catalog) -> Observations:
-    """Read observation data; actions must be in the catalog (missing ones count zero)."""
+    """Read observation data; actions must be in the catalog (missing ones count zero, with an AmbleWarning)."""
     root = config.load(config.resolve("observations", name_or_path))
     root.mapping(allowed=("illustrative", "note", "subjects", "window_s", "counts", "durations_s",
                           "default_duration_s"))
@@ -100,6 +102,10 @@ def load_observations(name_or_path: str | Path, catalog: Catalog) -> Observation
         if len(values) != len(subjects):
             raise row.error(f"one count per subject ({len(subjects)})", f"{len(values)} values")
         counts[:, catalog.index(action)] = values
+    if unobserved := [a for a in catalog.names if a not in root["counts"].value]:
+        warnings.warn(f"{root.file}: counts: no observations of {', '.join(unobserved)}, so its rate is 0 and it "
+                      "is never sampled; add its counts per subject, or fit the observations anew (amble fit)",
+                      AmbleWarning, stacklevel=2)
     default = root.get("default_duration_s", DEFAULT_DURATION_S)
     mean_s = np.full(len(catalog), default["mean"].number(0.0, lo_open=True))
     sd_s = np.full(len(catalog), default["sd"].number(0.0, lo_open=True))

@@ -16,6 +16,8 @@ from runtime.base.errors import InputError
 
 
 class JointRecorder:
+    """Keeps every tick's joint samples in memory; ``arrays`` stacks them, ``save`` writes the npz."""
+
     def __init__(self, path: str | Path | None, joint_names: tuple[str, ...],
                  measured_names: tuple[str, ...] = ()) -> None:
         """``path`` None: keep the samples in memory only (for --bvh and --plot)."""
@@ -38,12 +40,25 @@ class JointRecorder:
         if measured_rad is not None:
             self._measured.append(np.array(measured_rad, dtype=np.float32))
 
+    @staticmethod
+    def bytes_needed(n_ticks: int, n_agents: int, n_joints: int, n_measured: int = 0) -> int:
+        """Memory the samples of a run take at their peak, when ``arrays`` stacks them beside the kept ticks:
+        twice float32 targets, measured and heading and float64 root, per tick and agent."""
+        return 2 * n_ticks * n_agents * (4 * (n_joints + n_measured + 1) + 8 * 3)
+
+    def __len__(self) -> int:
+        """Ticks recorded in full (a run interrupted within ``append`` leaves one partly recorded)."""
+        lengths = [len(self._times), len(self._targets), len(self._root), len(self._heading)]
+        return min(lengths + [len(self._measured)] if self._measured else lengths)
+
     def arrays(self) -> dict[str, np.ndarray]:
-        out = {"times": np.array(self._times), "joint_names": np.array(self.joint_names, dtype=str),
-               "targets_rad": np.stack(self._targets), "root_m": np.stack(self._root),
-               "heading_rad": np.stack(self._heading)}
+        """The samples recorded in full as arrays (docs/architecture.md); at least one tick must be recorded."""
+        n = len(self)
+        out = {"times": np.array(self._times[:n]), "joint_names": np.array(self.joint_names, dtype=str),
+               "targets_rad": np.stack(self._targets[:n]), "root_m": np.stack(self._root[:n]),
+               "heading_rad": np.stack(self._heading[:n])}
         if self._measured:
-            out["measured_rad"] = np.stack(self._measured)
+            out["measured_rad"] = np.stack(self._measured[:n])
             out["measured_names"] = np.array(self.measured_names, dtype=str)
         return out
 

@@ -26,19 +26,29 @@ FORMAT = "amble-trace/1"
 
 
 class TraceWriter:
+    """Writes one run's trace. Opening creates (or replaces) the file, so the CLI opens it only once the
+    run has started; any failure to write, then or later (a full disk), is an InputError naming the file."""
+
     def __init__(self, path: str | Path, header: dict[str, Any], action_names: tuple[str, ...]) -> None:
-        path = Path(path)
+        self.path = Path(path)
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._file: IO[str] = path.open("w", encoding="utf-8")
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: IO[str] = self.path.open("w", encoding="utf-8")
         except OSError as exc:
-            raise InputError(f"cannot write the trace to {path}: {exc.strerror or exc}") from None
+            raise self._cannot(exc) from None
         self._names = action_names
         self._write({"format": FORMAT, **header})
         self.flush()
 
+    def _cannot(self, exc: OSError) -> InputError:
+        return InputError(f"cannot write the trace to {self.path}: {exc.strerror or exc} "
+                          "(give another --trace path)")
+
     def _write(self, obj: dict[str, Any]) -> None:
-        self._file.write(json.dumps(obj, separators=(",", ":")) + "\n")
+        try:
+            self._file.write(json.dumps(obj, separators=(",", ":")) + "\n")
+        except OSError as exc:
+            raise self._cannot(exc) from None
 
     def events(self, events: Iterable[Event]) -> None:
         for e in events:
@@ -63,10 +73,16 @@ class TraceWriter:
         self._write({"t": round(t_s, 6), "event": "summary", "expected": expected, **extra})
 
     def flush(self) -> None:
-        self._file.flush()
+        try:
+            self._file.flush()
+        except OSError as exc:
+            raise self._cannot(exc) from None
 
     def close(self) -> None:
-        self._file.close()
+        try:
+            self._file.close()
+        except OSError as exc:
+            raise self._cannot(exc) from None
 
 
 def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any] | None]:
