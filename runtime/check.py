@@ -43,9 +43,7 @@ _REFERENCE = {"actions": "actions.yaml", "modulation": "modulation.yaml", "physi
               "scripts": "scripts/demo.yaml", "styles": "styles/neutral.yaml", "bodies": "bodies/puppet.yaml",
               "physique": "bodies/puppet_physique.yaml", "rigs": "rigs/upper_body_xl430.yaml",
               "scenes": "scenes/plain.yaml"}
-_SINGLE_FILES = {"actions": "actions", "modulation": "modulation", "physiology": "physiology", "walk": "walk"}
-_FOLDERS = {"agents": "agents", "observations": "observations", "scripts": "scripts", "styles": "styles",
-            "rigs": "rigs", "scenes": "scenes", "bodies": "bodies"}
+_SINGLE_FILES = ("actions", "modulation", "physiology", "walk")  # configs/NAME.yaml: kind NAME
 
 
 def config_files(given: list[Path]) -> Iterator[Path]:
@@ -73,12 +71,12 @@ def kind_of(path: Path, data: Any) -> str:
         if len(found) == 1:
             return found[0]
     if path.stem in _SINGLE_FILES:
-        return _SINGLE_FILES[path.stem]
+        return path.stem
     folder = path.resolve().parent.name
     if folder == "bodies":
         return "physique" if path.stem.endswith("physique") else "bodies"
-    if folder in _FOLDERS:
-        return _FOLDERS[folder]
+    if folder in config.KINDS:  # configs/agents/NAME.yaml, ...
+        return folder
     keys = ", ".join(map(str, data)) if isinstance(data, dict) and data else "none"
     raise InputError(f"{path}: not a config amble knows: its top-level keys ({keys}) are those of no kind; "
                      f"if it is one, say which with --kind ({', '.join(KINDS)})")
@@ -120,10 +118,17 @@ class Checker:
             return load_scene(path)
 
         return {
-            "actions": catalog.load_catalog, "modulation": lambda p: modulation.load_modulation(self.catalog(), p),
-            "physiology": agent.load_physiology, "walk": walk, "agents": agent.load_preset,
-            "observations": lambda p: distribution.load_distribution(p, self.catalog()), "scripts": lambda p: script.load_script(p, self.catalog(), 10**9),
-            "styles": style.load_style, "bodies": skeleton.load_body, "physique": physique, "rigs": rigs,
+            "actions": catalog.load_catalog,
+            "modulation": lambda p: modulation.load_modulation(self.catalog(), p),
+            "physiology": agent.load_physiology,
+            "walk": walk,
+            "agents": agent.load_preset,
+            "observations": lambda p: distribution.load_distribution(p, self.catalog()),
+            "scripts": lambda p: script.load_script(p, self.catalog(), 10**9),  # any agent number is fine here
+            "styles": style.load_style,
+            "bodies": skeleton.load_body,
+            "physique": physique,
+            "rigs": rigs,
             "scenes": scenes,
         }[kind]
 

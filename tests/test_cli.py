@@ -377,7 +377,8 @@ def test_an_interrupted_run_writes_what_it_has(tmp_path: Path, signum: int, code
     trace, joints, bvh, plot = (tmp_path / name for name in ("t.jsonl", "x.npz", "m.bvh", "k.png"))
     args = ("run", "--agents", 3, "--seconds", 3600, "--seed", 4, "--trace", trace, "--joints", joints,
             "--bvh", bvh, "--plot", plot, "--view-agent", 1)
-    proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *map(str, args)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *map(str, args)], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         while proc.poll() is None and not (trace.exists() and trace.read_text().count("\n") >= 3):
             time.sleep(0.05)  # the trace reaches the disk at least once a second

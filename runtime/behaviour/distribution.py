@@ -103,9 +103,9 @@ def load_observations(name_or_path: str | Path, catalog: Catalog) -> Observation
             raise row.error(f"one count per subject ({len(subjects)})", f"{len(values)} values")
         counts[:, catalog.index(action)] = values
     if unobserved := [a for a in catalog.names if a not in root["counts"].value]:
-        warnings.warn(f"{root.file}: counts: no observations of {', '.join(unobserved)}, so its rate is 0 and it "
-                      "is never sampled; add its counts per subject, or fit the observations anew (amble fit)",
-                      AmbleWarning, stacklevel=2)
+        it = "its rate is 0 and it is" if len(unobserved) == 1 else "their rates are 0 and they are"
+        warnings.warn(f"{root.file}: counts: no observations of {', '.join(unobserved)}, so {it} never sampled; "
+                      "add counts per subject, or fit the observations anew (amble fit)", AmbleWarning, stacklevel=2)
     default = root.get("default_duration_s", DEFAULT_DURATION_S)
     mean_s = np.full(len(catalog), default["mean"].number(0.0, lo_open=True))
     sd_s = np.full(len(catalog), default["sd"].number(0.0, lo_open=True))
