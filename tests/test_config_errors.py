@@ -214,7 +214,7 @@ def test_unknown_shipped_observations_name_lists_the_shipped_ones(amble, tmp_pat
 def test_check_of_a_file_amble_does_not_know(amble, tmp_path: Path) -> None:
     path = tmp_path / "notes.yaml"
     path.write_text("hello: world\n")
-    assert_user_error(amble("check", path), str(path), "configs/agents")
+    assert_user_error(amble("check", path), str(path), "not a config amble knows", "hello", "--kind")
 
 
 # -- malformed YAML ---------------------------------------------------------------------------
@@ -319,3 +319,240 @@ def test_report_show_agents_mistakes_name_the_option(amble, tmp_path: Path, agen
     assert amble("run", "--agents", 2, "--seconds", 2, "--trace", trace).returncode == 0
     proc = amble("report", trace, "--timeline", tmp_path / "p.png", "--show-agents", agents)
     assert_user_error(proc, "--show-agents", *named)
+
+
+# -- mistakes refused before the run starts (no output file is touched) -----------------------
+
+def assert_refused_untouched(proc: Any, trace: Path, *fragments: str) -> str:
+    """A user error, and the run's trace never created: refused before the run started."""
+    message = assert_user_error(proc, *fragments)
+    assert not trace.exists(), f"{trace} was written although the run was refused"
+    return message
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--seed", "-1"), ("seed", "-1")),
+    (("--seconds", "0.001"), ("--seconds 0.001", "at least one tick", "0.03333")),
+    (("--rate", "1e-6"), ("--rate 1e-06", "at least one tick", "--rate 1 or more")),
+    (("--seconds", "0.001", "--joints", "j.npz", "--bvh", "m.bvh", "--plot", "k.png"), ("at least one tick",)),
+    (("--plot", "k.xyz"), ("--plot k.xyz", ".png", "k.png")),
+    (("--bvh", "m.txt"), ("--bvh m.txt", ".bvh")),
+    (("--bvh", "/proc/x/m.bvh"), ("--bvh /proc/x/m.bvh", "cannot write")),
+    (("--joints", "/proc/x/j.npz"), ("--joints /proc/x/j.npz", "cannot write")),
+    (("--joints", "same.npz", "--trace", "same.npz"), ("same file",)),
+    (("--agents", "200000000"), ("200,000,000 agents", "GB", "available", "at most")),
+    (("--agents", "100", "--seconds", "1e7", "--joints", "j.npz"), ("joint samples", "GB", "fewer seconds")),
+    (("--backend", "dynamixel", "--baud", "0"), ("--baud 0", "57600", "1000000")),
+], ids=["seed-negative", "seconds-below-one-tick", "rate-below-one-tick", "no-tick-with-motion-outputs",
+        "plot-suffix", "bvh-suffix", "bvh-unwritable", "joints-unwritable", "same-file-twice", "agents-out-of-memory",
+        "samples-out-of-memory", "baud-0"])
+def test_run_refuses_before_it_starts(amble, tmp_path: Path, args: tuple[str, ...], fragments: tuple[str, ...]) -> None:
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, *args)
+    assert_refused_untouched(proc, trace, *fragments)
+
+
+def test_output_path_that_is_a_folder_is_refused(amble, tmp_path: Path) -> None:
+    (tmp_path / "out" / "somedir.png").mkdir(parents=True)
+    (tmp_path / "d.mp4").mkdir()
+    trace = tmp_path / "t.jsonl"
+    for option, path in (("--plot", "out/somedir.png"), ("--render", "d.mp4"), ("--trace", "out")):
+        proc = amble("run", "--seconds", 1, "--trace", trace, option, path)
+        assert_refused_untouched(proc, trace, f"{option} {path}", "is a folder")
+    assert_refused_untouched(amble("run", "--seconds", 1, "--trace", trace, "--plot", "out/somedir"), trace,
+                             "--plot out/somedir", ".png")
+    assert not (tmp_path / "out" / "somedir.png.png").exists() and list((tmp_path / "out").iterdir()) == \
+        [tmp_path / "out" / "somedir.png"]
+
+
+def test_output_under_a_file_is_refused_and_leaves_no_folder(amble, tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("a file, not a folder\n")
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, "--bvh", tmp_path / "notes.txt" / "sub" / "m.bvh")
+    assert_refused_untouched(proc, trace, "--bvh", "not a folder")
+    # The path passes the check (its folders are made and removed again); the bus then fails to open.
+    proc = amble("run", "--seconds", 1, "--trace", trace, "--bvh", tmp_path / "new" / "deeper" / "m.bvh",
+                 "--backend", "dynamixel", "--port", tmp_path / "no-such-port")
+    assert "no-such-port" in assert_user_error(proc, max_lines=2)  # the rig logs its mapping first
+    assert not trace.exists()
+    assert not (tmp_path / "new").exists(), "the writability check left a folder behind"
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--render", "v.mp4", "--seconds", "0.05"), ("--render v.mp4", "one frame", "15 fps", "0.06667")),
+    (("--render", "/proc/x/v.mp4"), ("--render /proc/x/v.mp4", "cannot write")),
+], ids=["render-shorter-than-a-frame", "render-unwritable"])
+def test_render_mistakes_are_refused_before_the_run(amble, tmp_path: Path, args: tuple[str, ...],
+                                                    fragments: tuple[str, ...]) -> None:
+    trace = tmp_path / "t.jsonl"
+    proc = amble("run", "--seconds", 1, "--trace", trace, *args)
+    assert_refused_untouched(proc, trace, *fragments)
+    assert not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_trace_that_cannot_be_written_is_an_error_naming_it(amble, tmp_path: Path) -> None:
+    assert_user_error(amble("run", "--seconds", 1, "--trace", "/dev/full"), "/dev/full", "No space left", "--trace")
+
+
+# -- warnings: one line, the run goes on --------------------------------------------------------
+
+def assert_warning(proc: Any, *fragments: str) -> str:
+    """Exit 0, no traceback, exactly one ``amble: warning:`` line on stderr, holding every fragment."""
+    detail = f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, detail
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("amble: warning: ")]
+    assert len(warnings) == 1, detail
+    for fragment in fragments:
+        assert fragment in warnings[0], f"{fragment!r} not in the warning\n{detail}"
+    return warnings[0]
+
+
+def test_more_presets_than_agents_warns(amble, tmp_path: Path) -> None:
+    proc = amble("run", "--agent", "happy,sad,angry", "--agents", 1, "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "3 agent presets for 1 agent", "sad, angry", "3 agents")
+    assert ok_run(amble("run", "--agent", "happy,sad", "--agents", 3, "--seconds", 1, "--trace", tmp_path / "u.jsonl"))
+
+
+def ok_run(proc: Any) -> bool:
+    """A run that ends well and warns of nothing."""
+    assert proc.returncode == 0 and "amble: warning" not in proc.stderr, proc.stderr
+    return True
+
+
+def test_planned_action_after_the_end_warns(amble, tmp_path: Path) -> None:
+    script = write(tmp_path / "plan.yaml", {"actions": [{"at_s": 1.0, "action": "yawn"},
+                                                        {"at_s": 50.0, "action": "look_down"}]})
+    proc = amble("run", "--script", script, "--seconds", 2, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "--script", "1 planned action(s) after the run's end at 2 s", "50 s", "--seconds more than 50")
+    assert ok_run(amble("run", "--script", script, "--seconds", 50, "--trace", tmp_path / "u.jsonl"))
+
+
+def test_render_size_without_render_warns(amble, tmp_path: Path) -> None:
+    proc = amble("run", "--render-size", "320x240", "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "--render-size 320x240", "--render")
+
+
+def test_new_action_without_observations_warns(amble, tmp_path: Path) -> None:
+    catalog = shipped("actions.yaml")
+    catalog["actions"]["wave"] = copy.deepcopy(catalog["actions"]["gesture_beat"])
+    write(tmp_path / "mine" / "actions.yaml", catalog)
+    proc = amble("run", "--configs", tmp_path / "mine", "--seconds", 1, "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "observations/default.yaml", "no observations of wave", "rate is 0")
+    observations = shipped("observations/default.yaml")
+    observations["counts"]["wave"] = [1] * len(observations["subjects"])
+    write(tmp_path / "mine" / "observations" / "default.yaml", observations)
+    assert ok_run(amble("run", "--configs", tmp_path / "mine", "--seconds", 1, "--trace", tmp_path / "u.jsonl"))
+
+
+def test_an_overrunning_real_time_run_warns_at_the_end(amble, tmp_path: Path) -> None:
+    """No tick of Python takes 1 us: at 1 MHz nearly every tick overruns."""
+    proc = amble("run", "--realtime", "--rate", "1000000", "--seconds", "0.05", "--trace", tmp_path / "t.jsonl")
+    assert_warning(proc, "ticks overran", "--rate 1e+06", "or lower")
+
+
+def test_a_rig_rate_faster_than_its_bus_warns_at_start(amble, tmp_path: Path) -> None:
+    """14 servos at 1 Mbps need 2.32 ms of wire per cycle: 1000 Hz cannot be kept, 100 Hz can."""
+    proc = amble("run", "--backend", "dynamixel", "--port", "emulated", "--rate", 1000, "--seconds", "0.2",
+                 "--trace", tmp_path / "t.jsonl")
+    first = [line for line in proc.stderr.splitlines() if line.startswith("amble: warning: ")][0]
+    assert proc.returncode == 0 and "--rate 1000" in first and "2.32 ms" in first and "--rate 431" in first, \
+        proc.stderr
+    assert proc.stderr.index(first) < proc.stderr.index("torque on"), "warned after the rig started"
+    slow = amble("run", "--backend", "dynamixel", "--port", "emulated", "--rate", 30, "--seconds", "0.2",
+                 "--trace", tmp_path / "u.jsonl")
+    assert slow.returncode == 0 and "cannot keep" not in slow.stderr, slow.stderr
+
+
+# -- fit and report mistakes -------------------------------------------------------------------
+
+def test_fit_of_a_binary_file(amble, tmp_path: Path) -> None:
+    path = tmp_path / "video.csv"
+    path.write_bytes(bytes(range(256)) * 4)
+    proc = amble("fit", path, "-o", tmp_path / "obs.yaml", "--window-s", 35)
+    assert_user_error(proc, str(path), "not UTF-8", "subject, action, start_s, end_s")
+    assert not (tmp_path / "obs.yaml").exists()
+
+
+def test_fit_output_that_cannot_be_written(amble, tmp_path: Path) -> None:
+    annotations = tmp_path / "ann.csv"
+    annotations.write_text("subject,action,start_s,end_s\ns01,yawn,1.0,3.0\n")
+    for output, fragments in (("/proc/x/obs.yaml", ("cannot write",)), ("obs.txt", (".yaml",))):
+        assert_user_error(amble("fit", annotations, "-o", output, "--window-s", 35), f"-o {output}", *fragments)
+
+
+@pytest.fixture(scope="module")
+def a_trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A good trace of two agents (10 s, seed 3), shared by the report tests, which only read it."""
+    trace = tmp_path_factory.mktemp("trace") / "t.jsonl"
+    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "--agents", "2", "--seconds", "10", "--seed",
+                           "3", "--trace", str(trace)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return trace
+
+
+def _edit(trace: Path, out: Path, line: int, edit: Callable[[dict], None]) -> Path:
+    """A copy of the trace at ``out`` with one line's JSON object edited."""
+    import json
+    lines = trace.read_text().splitlines()
+    record = json.loads(lines[line - 1])
+    edit(record)
+    lines[line - 1] = json.dumps(record)
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+HAND_EDITS = [
+    ("header-n-agents-text", 1, _set("n_agents", value="two"), ("line 1", "n_agents", "'two'")),
+    ("header-no-rate", 1, lambda r: r.pop("rate_hz"), ("line 1", "rate_hz", "missing")),
+    ("header-too-few-presets", 1, _set("presets", value=["neutral"]), ("line 1", "presets", "2 names")),
+    ("header-no-actions", 1, lambda r: r.pop("actions"), ("line 1", "actions", "missing")),
+    ("event-agent-out-of-range", 3, _set("agent", value=7), ("line 3", "agent", "0..1", "7")),
+    ("event-unknown-action", 3, _set("action", value="fly"), ("line 3", "action", "'fly'", "yawn")),
+    ("event-time-text", 3, _set("t", value="soon"), ("line 3", "t", "'soon'")),
+    ("event-unknown-resource", 3, _set("resources", value=["tail"]), ("line 3", "resources", "head")),
+    ("event-unknown-kind", 3, _set("event", value="danced"), ("line 3", "event", "'danced'", "sampled")),
+    ("event-no-par", -1, lambda r: r.pop("par"), ("par", "missing")),
+    ("summary-expected-list", 0, _set("expected", value=[1, 2]), ("expected", "[1, 2]")),
+]
+
+
+@pytest.mark.parametrize("case", HAND_EDITS, ids=[c[0] for c in HAND_EDITS])
+def test_report_of_a_hand_edited_trace_names_the_line(amble, tmp_path: Path, a_trace: Path, case: tuple) -> None:
+    _, line, edit, fragments = case
+    n_lines = len(a_trace.read_text().splitlines())
+    line = {0: n_lines, -1: n_lines - 1}.get(line, line)  # 0: the summary, -1: the last event
+    edited = _edit(a_trace, tmp_path / "edited.jsonl", line, edit)
+    for args in ((), ("--timeline", tmp_path / "p.png")):
+        assert_user_error(amble("report", edited, *args), str(edited), f"line {line}", *fragments)
+    assert not (tmp_path / "p.png").exists()
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--until", "-5"), ("--until -5", "> 0")),
+    (("--until", "0"), ("--until 0", "> 0")),
+    (("--timeline", "x.xyz"), ("--timeline x.xyz", ".png")),
+    (("--timeline", "/proc/x/p.png"), ("--timeline /proc/x/p.png", "cannot write")),
+], ids=["until-negative", "until-0", "timeline-suffix", "timeline-unwritable"])
+def test_report_option_mistakes(amble, tmp_path: Path, a_trace: Path, args: tuple[str, ...],
+                                fragments: tuple[str, ...]) -> None:
+    assert_user_error(amble("report", a_trace, "--timeline", tmp_path / "p.png", *args), *fragments)
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_report_until_without_timeline_warns(amble, a_trace: Path) -> None:
+    assert_warning(amble("report", a_trace, "--until", 5), "--until", "--timeline")
+
+
+# -- bus emulate ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args, fragments", [
+    (("--ids", "1", "--firmware", "-1"), ("--firmware -1", "0..255")),
+    (("--ids", "1", "--firmware", "300"), ("--firmware 300", "0..255")),
+    (("--ids", "5-1"), ("--ids '5-1'", "reversed", "1-5")),
+    (("--ids", "1", "--baud", "0"), ("--baud 0", "57600")),
+    (("--ids", "1", "--seed", "-1"), ("--seed -1",)),
+    (("--ids", "1", "--return-delay-us", "3"), ("--return-delay-us 3", "even")),
+], ids=["firmware-negative", "firmware-above-a-byte", "ids-reversed", "baud-0", "seed-negative", "return-delay-odd"])
+def test_bus_emulate_option_mistakes(amble, args: tuple[str, ...], fragments: tuple[str, ...]) -> None:
+    assert_user_error(amble("bus", "emulate", *args), *fragments)
