@@ -137,16 +137,34 @@ class Runtime:
               turn_rad_s: float | np.ndarray | None = None) -> None:
         """Steer the walk of some agents (default all) from the next tick: desired speed in m/s (NaN: the
         style's own pace; 0: stop, both feet down) and turn rate in rad/s (left positive). Either may change
-        every tick; the walk follows with bounded acceleration and turns through its steps."""
-        if not isinstance(agents, slice):
+        every tick; the walk follows with bounded acceleration and turns through its steps.
+
+        Raises AmbleError for an agent that does not exist, a value that is not a number, an infinite
+        value or a NaN turn rate, or more values than agents."""
+        if isinstance(agents, slice):
+            count = len(range(*agents.indices(self.agents.n)))
+        else:
             rows = np.atleast_1d(np.asarray(agents))
+            if rows.dtype.kind not in "iu":
+                raise AmbleError(f"steer: agents must be agent numbers (integers) or a slice, got {agents!r}")
             for agent in rows.tolist():
                 self.agents.check_agent(agent)
-            agents = rows
-        for name, value in (("speed_m_s", speed_m_s), ("turn_rad_s", turn_rad_s)):
-            if value is not None and np.isinf(value).any():
-                raise AmbleError(f"steer: {name} must be finite (or NaN for speed: the style's own pace), got {value!r}")
-        self.animation.steer(agents, speed_m_s, turn_rad_s)
+            agents, count = rows, len(rows)
+        values = []
+        for name, value, nan_ok in (("speed_m_s", speed_m_s, True), ("turn_rad_s", turn_rad_s, False)):
+            if value is None:
+                values.append(None)
+                continue
+            try:
+                v = np.broadcast_to(np.asarray(value, dtype=float), (count,))
+            except (TypeError, ValueError):
+                raise AmbleError(f"steer: {name} must be a number or one number per agent steered ({count}), "
+                                 f"got {value!r}") from None
+            if not np.all(np.isfinite(v) | (nan_ok & np.isnan(v))):
+                allowed = "finite (or NaN: the style's own pace)" if nan_ok else "finite"
+                raise AmbleError(f"steer: {name} must be {allowed}, got {value!r}")
+            values.append(v)
+        self.animation.steer(agents, *values)
 
     # -- the tick -----------------------------------------------------------------------------------
     def tick(self, steps: int = 1) -> list[Event]:

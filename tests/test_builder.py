@@ -111,3 +111,28 @@ def test_ticking_before_open_is_refused_with_the_fix() -> None:
     rt = runtime.build("neutral", backend="record")
     with pytest.raises(runtime.base.errors.AmbleError, match="open the runtime"):
         rt.tick()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"turn_rad_s": float("nan")}, "turn_rad_s must be finite"),
+    ({"speed_m_s": float("inf")}, "speed_m_s must be finite"),
+    ({"speed_m_s": "fast"}, "speed_m_s must be a number"),
+    ({"speed_m_s": [1.0, 2.0, 3.0]}, r"one number per agent steered \(2\)"),
+    ({"agents": "a", "speed_m_s": 1.0}, "agent numbers"),
+    ({"agents": 5, "speed_m_s": 1.0}, "agent 5 does not exist"),
+])
+def test_steering_refuses_what_the_walk_cannot_follow(kwargs: dict, message: str) -> None:
+    rt = runtime.build("neutral", 2, backend=None)
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        rt.steer(**kwargs)
+    rt.tick()
+    assert np.isfinite(rt.targets_rad).all()  # a refused request leaves the walk as it was
+
+
+def test_steering_with_nan_speed_means_the_styles_own_pace() -> None:
+    rt = runtime.build("neutral", 2, backend=None)
+    rt.steer(speed_m_s=[0.0, float("nan")])
+    for _ in range(90):
+        rt.tick()
+    speed = rt.animation.walk.speed_m_s
+    assert speed[0] == 0.0 and speed[1] > 0.5
