@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from numbers import Integral, Real
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class Runtime:
 
     def __init__(self, agents: AgentModel, behaviour: Behaviour, animation: Animation, rng: np.random.Generator,
                  rate_hz: float, *, backend: Backend | None = None, script: Sequence[PlannedAction] = ()) -> None:
-        if not 0 < rate_hz < float("inf"):
+        if isinstance(rate_hz, bool) or not isinstance(rate_hz, Real) or not 0 < rate_hz < float("inf"):
             raise AmbleError(f"tick rate must be a positive number, got {rate_hz!r} Hz")
         self.agents, self.behaviour, self.animation, self.rng = agents, behaviour, animation, rng
         self.period_s = 1.0 / rate_hz
@@ -121,8 +122,14 @@ class Runtime:
 
     # -- commands -----------------------------------------------------------------------------------
     def plan(self, agent: int, action: str, duration_s: float | None = None, hand: Resource | None = None) -> Event:
-        """Queue a planned action now (the Python API for the planned queue)."""
+        """Queue a planned action now (the Python API for the planned queue); duration_s None: drawn from
+        the observed distribution. Raises AmbleError for an unknown action or agent or a duration that is
+        not a positive number of seconds."""
         catalog = self.behaviour.catalog
+        if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(duration_s, Real)
+                                       or not 0 < duration_s < float("inf")):
+            raise AmbleError(f"plan: duration_s must be a positive number of seconds (or None: drawn), "
+                             f"got {duration_s!r}")
         if action not in catalog.names:
             raise AmbleError(f"unknown action {action!r}; valid: {', '.join(catalog.names)}")
         self.agents.check_agent(agent)
@@ -168,7 +175,11 @@ class Runtime:
 
     # -- the tick -----------------------------------------------------------------------------------
     def tick(self, steps: int = 1) -> list[Event]:
-        """Advance by ``steps`` periods as one tick. Returns this tick's events."""
+        """Advance by ``steps`` periods as one tick. Returns this tick's events.
+
+        Raises AmbleError when the runtime has a backend and is not open, or steps is not a whole number >= 1."""
+        if isinstance(steps, bool) or not isinstance(steps, Integral) or steps < 1:
+            raise AmbleError(f"tick: steps must be a whole number of periods, at least 1, got {steps!r}")
         if self.backend is not None and not self._open:
             raise AmbleError("open the runtime before ticking it (Runtime.open, or use it in a with block)")
         self._k += steps
@@ -229,7 +240,10 @@ class Runtime:
         """Run for ``seconds`` of runtime time; writes the trace summary at the end.
 
         realtime: follow the wall clock; by default when the backend's time moves by itself (hardware).
+        Raises AmbleError when seconds is not a number >= 0.
         """
+        if isinstance(seconds, bool) or not isinstance(seconds, Real) or not 0 <= seconds < float("inf"):
+            raise AmbleError(f"run: seconds must be a number of 0 or more, got {seconds!r}")
         if realtime is None:
             realtime = self.backend is not None and self.backend.wall_clock
         n_ticks = int(round(seconds / self.period_s))

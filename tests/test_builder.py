@@ -136,3 +136,25 @@ def test_steering_with_nan_speed_means_the_styles_own_pace() -> None:
         rt.tick()
     speed = rt.animation.walk.speed_m_s
     assert speed[0] == 0.0 and speed[1] > 0.5
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda rt: rt.tick(-1), "steps must be a whole number"),
+    (lambda rt: rt.tick(0), "steps must be a whole number"),
+    (lambda rt: rt.tick(1.5), "steps must be a whole number"),
+    (lambda rt: rt.plan(0, "yawn", duration_s=float("nan")), "duration_s must be a positive number"),
+    (lambda rt: rt.plan(0, "yawn", duration_s=-1.0), "duration_s must be a positive number"),
+    (lambda rt: rt.run(float("nan")), "seconds must be a number"),
+    (lambda rt: rt.run("5"), "seconds must be a number"),
+])
+def test_the_runtime_refuses_bad_ticks_plans_and_runs_by_name(call, message: str) -> None:
+    rt = runtime.build("neutral", backend=None)
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        call(rt)
+    assert rt.t_s == 0.0 and not rt.execution.pending[0]  # nothing moved, nothing queued
+
+
+@pytest.mark.parametrize("rate_hz", ["30", None, True])
+def test_the_builder_refuses_a_tick_rate_that_is_not_a_number(rate_hz: object) -> None:
+    with pytest.raises(runtime.base.errors.AmbleError, match="tick rate"):
+        runtime.build(rate_hz=rate_hz, backend=None)
