@@ -56,7 +56,15 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
     configs: a folder overlaying the shipped configs. Raises ConfigError or InputError (both
     AmbleError) naming the bad value.
     """
-    names = [p.strip() for p in presets.split(",")] if isinstance(presets, str) else list(presets)
+    if isinstance(presets, str):
+        names: list[Name] = [p.strip() for p in presets.split(",")]
+    elif isinstance(presets, Path):
+        names = [presets]
+    elif isinstance(presets, Sequence) and all(isinstance(p, (str, Path)) for p in presets):
+        names = list(presets)
+    else:
+        raise InputError(f"presets: expected a preset name or YAML path, a comma list or a list of them, "
+                         f"got {presets!r}")
     if not names:
         raise InputError("presets: give at least one agent preset, e.g. 'neutral'")
     n = len(names) if n_agents is None else n_agents

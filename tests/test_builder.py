@@ -158,3 +158,22 @@ def test_the_runtime_refuses_bad_ticks_plans_and_runs_by_name(call, message: str
 def test_the_builder_refuses_a_tick_rate_that_is_not_a_number(rate_hz: object) -> None:
     with pytest.raises(runtime.base.errors.AmbleError, match="tick rate"):
         runtime.build(rate_hz=rate_hz, backend=None)
+
+
+def test_one_preset_may_be_given_as_a_path() -> None:
+    rt = runtime.build(ROOT / "configs" / "agents" / "sad.yaml", backend=None)
+    assert rt.agents.n == 1
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"presets": None}, "presets: expected"),
+    ({"presets": 3}, "presets: expected"),
+    ({"presets": ["sad", 3]}, "presets: expected"),
+    ({"scene": 3}, "configs/scenes"),
+    ({"observations": None}, "configs/observations"),
+    ({"script": 5}, "configs/scripts"),
+    ({"configs": 5}, "--configs"),
+])
+def test_the_builder_refuses_names_that_are_neither_names_nor_paths(kwargs: dict, message: str) -> None:
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        runtime.build(backend=None, **kwargs)

@@ -55,6 +55,8 @@ def overlay(folder: str | Path | None) -> Iterator[None]:
     if folder is None:
         yield
         return
+    if not isinstance(folder, (str, Path)):
+        raise ConfigError("--configs", "", "a folder of configs (a path)", repr(folder))
     path = Path(folder)
     if not path.is_dir():
         raise ConfigError(str(path), "", "a folder of configs (--configs DIR)", "no such folder")
@@ -87,8 +89,11 @@ def shipped(kind: str) -> list[str]:
 def resolve(kind: str, name_or_path: str | Path) -> Path:
     """A config file given by name (``sad``: the overlay's or the shipped one) or by path (``my/agent.yaml``).
 
-    Raises ConfigError naming the valid names when neither exists.
+    Raises ConfigError naming the valid names when neither exists, or when given neither a name nor a path.
     """
+    if not isinstance(name_or_path, (str, Path)):
+        raise ConfigError(f"configs/{kind}", "", f"a name ({', '.join(shipped(kind)) or 'none'}) or a path to a "
+                          ".yaml file", repr(name_or_path))
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.parent != Path("."):
         if not path.is_file():
