@@ -103,5 +103,15 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
             pass
         else:
             raise InputError(f"backend: expected a name ({', '.join(sorted(registry.BACKENDS))}) or an object with "
-                             f"the Backend protocol (drivers.backend.Backend), got {type(backend).__name__}")
+                             f"the Backend protocol (drivers.backend.Backend), got {_not_a_backend(backend)}")
     return Runtime(agents, behaviour, animation, rng, rate_hz, backend=body, script=planned)
+
+
+def _not_a_backend(thing: object) -> str:
+    """What a would-be backend is and which of the Backend protocol's members it lacks, for the error."""
+    if isinstance(thing, type):
+        return f"the class {thing.__name__} (pass an instance: {thing.__name__}())"
+    members = [*Backend.__annotations__, *(name for name in vars(Backend) if callable(getattr(Backend, name))
+                                           and not name.startswith("_"))]
+    missing = [name for name in members if not hasattr(thing, name)]
+    return f"{type(thing).__name__}" + (f", which has no {', '.join(missing)}" if missing else "")

@@ -177,3 +177,22 @@ def test_one_preset_may_be_given_as_a_path() -> None:
 def test_the_builder_refuses_names_that_are_neither_names_nor_paths(kwargs: dict, message: str) -> None:
     with pytest.raises(runtime.base.errors.AmbleError, match=message):
         runtime.build(backend=None, **kwargs)
+
+
+class NoCloseBody:
+    """A user's backend that forgot ``close`` (the body would never be left safe)."""
+
+    wall_clock = False
+    joints: tuple[JointSpec, ...] = ()
+
+    def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None: ...
+    def write(self, targets_rad: np.ndarray) -> None: ...
+    def advance(self, dt_s: float) -> None: ...
+    def read(self) -> JointState: ...
+
+
+def test_a_backend_missing_a_method_is_refused_naming_it() -> None:
+    with pytest.raises(InputError, match="NoCloseBody, which has no close"):
+        runtime.build(backend=NoCloseBody())
+    with pytest.raises(InputError, match=r"pass an instance: WorldBody\(\)"):
+        runtime.build(backend=WorldBody)
