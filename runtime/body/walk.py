@@ -117,6 +117,7 @@ class Walk:
         self.speed_cap_m_s = np.full(n_agents, np.inf)  # lowered while the legs come near their velocity limits
         self._legs_before: np.ndarray | None = None
         self._gait_now: np.ndarray | None = None  # (n, 2) cadence and step length the gait has reached
+        self._natural_m_s = np.zeros(n_agents)    # the style's own pace, cadence x step length, m/s
         self._dt_s = 0.0
         self.time_s = 0.0
         self._breath_phase = (np.arange(n_agents) * 0.618034) % 1.0  # so a crowd does not breathe in step
@@ -188,6 +189,7 @@ class Walk:
         cadence0, step0 = self._gait_now[:, 0], self._gait_now[:, 1]
         self.posture_rad = params @ cfg.posture_weights.T
         natural = cadence0 * step0
+        self._natural_m_s = natural
         want = np.where(np.isnan(self.desired_speed_m_s), natural, self.desired_speed_m_s)
         want = np.minimum(want, self.speed_cap_m_s)
         stopping = want < cfg.stop_below_m_s
@@ -312,14 +314,17 @@ class Walk:
     def _adapt(self, legs_rad: np.ndarray) -> None:
         """Where a leg joint moves faster than ``_PACE_MARGIN`` of its velocity limit, cap that agent's speed
         so it would not (joint speeds grow with walking speed); the cap lifts slowly once clear. The gait
-        then takes shorter, slower steps instead of a clamped joint sliding the foot. legs_rad: (2n, DOFs of one
-        leg), both legs stacked side-major as ``_legs`` solves them."""
+        then takes shorter, slower steps instead of a clamped joint sliding the foot; a cap above any speed the
+        walk may follow (walk.yaml's max_speed_m_s, the style's own pace) is lifted altogether, so it never
+        grows without bound (it would overflow after about four hours). legs_rad: (2n, DOFs of one leg), both
+        legs stacked side-major as ``_legs`` solves them."""
         dt_s = self._dt_s
         if self._legs_before is not None and dt_s > 0:
             use = np.abs(legs_rad - self._legs_before) / (self._leg_vmax * dt_s)
             worst = use.max(axis=1).reshape(2, -1).max(axis=0)
             near = worst > _PACE_MARGIN
             relaxed = self.speed_cap_m_s * (1.0 + _PACE_RECOVERY_PER_S * dt_s)
+            relaxed[relaxed > np.maximum(self.cfg.max_speed_m_s, self._natural_m_s)] = np.inf
             self.speed_cap_m_s = np.where(near, np.minimum(self.speed_cap_m_s, self.speed_m_s * _PACE_MARGIN
                                                            / np.maximum(worst, 1e-9)), relaxed)
         self._legs_before = legs_rad

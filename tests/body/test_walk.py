@@ -161,3 +161,20 @@ def test_tiredness_slows_the_walk_lowers_the_arm_swing_and_bends_the_posture() -
     assert speed["tired"] < 0.8 * speed["rested"]
     assert swing["tired"] < 0.6 * swing["rested"]
     assert posture["tired"] > posture["rested"] + 0.05
+
+
+def test_a_lowered_speed_cap_is_lifted_once_clear_and_never_overflows() -> None:
+    w = Walk(SK, 1)
+    s = STYLE_FILES.blend(np.eye(len(STYLES))[[STYLES.index("neutral")]])
+    params = np.zeros((1, len(PARAMETERS)))
+    w.steer(slice(None), 2.0)  # the fastest a user may ask: the leg-speed guard caps it
+    for _ in range(240):
+        w.advance(1 / 60, s, params)
+        w.pose(s)
+    assert np.isfinite(w.speed_cap_m_s).all() and w.speed_cap_m_s[0] < 2.0
+    w.steer(slice(None), 1.0)
+    with np.errstate(over="raise"):  # the cap used to grow by 5 %/s for ever: inf (an overflow) after ~4 h
+        for _ in range(60 * 60):
+            w.advance(1 / 60, s, params)
+            w.pose(s)
+    assert np.isinf(w.speed_cap_m_s).all()  # clear of the limits: no cap at all
