@@ -196,3 +196,8 @@ def test_a_backend_missing_a_method_is_refused_naming_it() -> None:
         runtime.build(backend=NoCloseBody())
     with pytest.raises(InputError, match=r"pass an instance: WorldBody\(\)"):
         runtime.build(backend=WorldBody)
+
+
+def test_an_option_the_backend_does_not_take_is_refused_naming_its_options() -> None:
+    with pytest.raises(InputError, match="'record' takes no option bogus; its options: none"):
+        runtime.build(backend="record", bogus=1)
