@@ -201,3 +201,13 @@ def test_a_backend_missing_a_method_is_refused_naming_it() -> None:
 def test_an_option_the_backend_does_not_take_is_refused_naming_its_options() -> None:
     with pytest.raises(InputError, match="'record' takes no option bogus; its options: none"):
         runtime.build(backend="record", bogus=1)
+
+
+@pytest.mark.parametrize("misspelt", ["walks.yaml", "agent/mine.yaml"])
+def test_an_overlay_file_amble_would_not_read_is_named(tmp_path: Path, misspelt: str) -> None:
+    (tmp_path / "agents").mkdir()
+    (tmp_path / "agents" / "mine.yaml").write_text("emotions: {happy: 1.0}\n")
+    (tmp_path / misspelt).parent.mkdir(exist_ok=True)
+    (tmp_path / misspelt).write_text("steering: {}\n")
+    with pytest.raises(ConfigError, match=f"{misspelt.split('/')[0]}: expected one of the files"):
+        runtime.build("mine", backend=None, configs=tmp_path)

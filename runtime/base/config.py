@@ -50,7 +50,8 @@ def overlay(folder: str | Path | None) -> Iterator[None]:
     A file in the overlay replaces the shipped file at the same place (``actions.yaml``,
     ``styles/happy.yaml``); a new file adds a name (``agents/mine.yaml``). The overlay's files
     are read by the same loaders, so they are validated like the shipped ones. ``None``: no overlay.
-    Raises ConfigError when the folder does not exist or holds nothing amble reads.
+    Raises ConfigError when the folder does not exist, holds nothing amble reads, or holds a YAML file
+    (or a folder of them) under a name amble does not read.
     """
     if folder is None:
         yield
@@ -60,6 +61,11 @@ def overlay(folder: str | Path | None) -> Iterator[None]:
     path = Path(folder)
     if not path.is_dir():
         raise ConfigError(str(path), "", "a folder of configs (--configs DIR)", "no such folder")
+    unread = sorted(p.name for p in path.iterdir() if p.name not in FILES + KINDS and (
+        p.is_file() and p.suffix in (".yaml", ".yml") or p.is_dir() and any(p.glob("*.y*ml"))))
+    if unread:  # a misspelt name would otherwise be skipped without a word, and the shipped file used
+        raise ConfigError(str(path / unread[0]), "", f"one of the files {', '.join(FILES)} or the folders "
+                          f"{', '.join(KINDS)}", "a name amble does not read")
     if not any((path / f).is_file() for f in FILES) and not any((path / k).is_dir() for k in KINDS):
         raise ConfigError(str(path), "", f"a folder holding some of {', '.join(FILES)} or the folders "
                           f"{', '.join(KINDS)}", "none of them")
