@@ -84,7 +84,15 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
     configs: a folder overlaying the shipped configs. Raises ConfigError or InputError (both
     AmbleError) naming the bad value.
     """
-    names = [p.strip() for p in presets.split(",")] if isinstance(presets, str) else list(presets)
+    if isinstance(presets, str):
+        names: list[Name] = [p.strip() for p in presets.split(",")]
+    elif isinstance(presets, Path):
+        names = [presets]
+    elif isinstance(presets, Sequence) and all(isinstance(p, (str, Path)) for p in presets):
+        names = list(presets)
+    else:
+        raise InputError(f"presets: expected a preset name or YAML path, a comma list or a list of them, "
+                         f"got {presets!r}")
     if not names:
         raise InputError("presets: give at least one agent preset, e.g. 'neutral'")
     n = len(names) if n_agents is None else n_agents
@@ -131,5 +139,15 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
             pass
         else:
             raise InputError(f"backend: expected a name ({', '.join(sorted(registry.BACKENDS))}) or an object with "
-                             f"the Backend protocol (drivers.backend.Backend), got {type(backend).__name__}")
+                             f"the Backend protocol (drivers.backend.Backend), got {_not_a_backend(backend)}")
     return Runtime(agents, behaviour, animation, rng, rate_hz, backend=body, script=planned)
+
+
+def _not_a_backend(thing: object) -> str:
+    """What a would-be backend is and which of the Backend protocol's members it lacks, for the error."""
+    if isinstance(thing, type):
+        return f"the class {thing.__name__} (pass an instance: {thing.__name__}())"
+    members = [*Backend.__annotations__, *(name for name in vars(Backend) if callable(getattr(Backend, name))
+                                           and not name.startswith("_"))]
+    missing = [name for name in members if not hasattr(thing, name)]
+    return f"{type(thing).__name__}" + (f", which has no {', '.join(missing)}" if missing else "")

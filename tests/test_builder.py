@@ -111,3 +111,103 @@ def test_ticking_before_open_is_refused_with_the_fix() -> None:
     rt = runtime.build("neutral", backend="record")
     with pytest.raises(runtime.base.errors.AmbleError, match="open the runtime"):
         rt.tick()
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"turn_rad_s": float("nan")}, "turn_rad_s must be finite"),
+    ({"speed_m_s": float("inf")}, "speed_m_s must be finite"),
+    ({"speed_m_s": "fast"}, "speed_m_s must be a number"),
+    ({"speed_m_s": [1.0, 2.0, 3.0]}, r"one number per agent steered \(2\)"),
+    ({"agents": "a", "speed_m_s": 1.0}, "agent numbers"),
+    ({"agents": 5, "speed_m_s": 1.0}, "agent 5 does not exist"),
+])
+def test_steering_refuses_what_the_walk_cannot_follow(kwargs: dict, message: str) -> None:
+    rt = runtime.build("neutral", 2, backend=None)
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        rt.steer(**kwargs)
+    rt.tick()
+    assert np.isfinite(rt.targets_rad).all()  # a refused request leaves the walk as it was
+
+
+def test_steering_with_nan_speed_means_the_styles_own_pace() -> None:
+    rt = runtime.build("neutral", 2, backend=None)
+    rt.steer(speed_m_s=[0.0, float("nan")])
+    for _ in range(90):
+        rt.tick()
+    speed = rt.animation.walk.speed_m_s
+    assert speed[0] == 0.0 and speed[1] > 0.5
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda rt: rt.tick(-1), "steps must be a whole number"),
+    (lambda rt: rt.tick(0), "steps must be a whole number"),
+    (lambda rt: rt.tick(1.5), "steps must be a whole number"),
+    (lambda rt: rt.plan(0, "yawn", duration_s=float("nan")), "duration_s must be a positive number"),
+    (lambda rt: rt.plan(0, "yawn", duration_s=-1.0), "duration_s must be a positive number"),
+    (lambda rt: rt.run(float("nan")), "seconds must be a number"),
+    (lambda rt: rt.run("5"), "seconds must be a number"),
+])
+def test_the_runtime_refuses_bad_ticks_plans_and_runs_by_name(call, message: str) -> None:
+    rt = runtime.build("neutral", backend=None)
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        call(rt)
+    assert rt.t_s == 0.0 and not rt.execution.pending[0]  # nothing moved, nothing queued
+
+
+@pytest.mark.parametrize("rate_hz", ["30", None, True])
+def test_the_builder_refuses_a_tick_rate_that_is_not_a_number(rate_hz: object) -> None:
+    with pytest.raises(runtime.base.errors.AmbleError, match="tick rate"):
+        runtime.build(rate_hz=rate_hz, backend=None)
+
+
+def test_one_preset_may_be_given_as_a_path() -> None:
+    rt = runtime.build(ROOT / "configs" / "agents" / "sad.yaml", backend=None)
+    assert rt.agents.n == 1
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"presets": None}, "presets: expected"),
+    ({"presets": 3}, "presets: expected"),
+    ({"presets": ["sad", 3]}, "presets: expected"),
+    ({"scene": 3}, "configs/scenes"),
+    ({"observations": None}, "configs/observations"),
+    ({"script": 5}, "configs/scripts"),
+    ({"configs": 5}, "--configs"),
+])
+def test_the_builder_refuses_names_that_are_neither_names_nor_paths(kwargs: dict, message: str) -> None:
+    with pytest.raises(runtime.base.errors.AmbleError, match=message):
+        runtime.build(backend=None, **kwargs)
+
+
+class NoCloseBody:
+    """A user's backend that forgot ``close`` (the body would never be left safe)."""
+
+    wall_clock = False
+    joints: tuple[JointSpec, ...] = ()
+
+    def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None: ...
+    def write(self, targets_rad: np.ndarray) -> None: ...
+    def advance(self, dt_s: float) -> None: ...
+    def read(self) -> JointState: ...
+
+
+def test_a_backend_missing_a_method_is_refused_naming_it() -> None:
+    with pytest.raises(InputError, match="NoCloseBody, which has no close"):
+        runtime.build(backend=NoCloseBody())
+    with pytest.raises(InputError, match=r"pass an instance: WorldBody\(\)"):
+        runtime.build(backend=WorldBody)
+
+
+def test_an_option_the_backend_does_not_take_is_refused_naming_its_options() -> None:
+    with pytest.raises(InputError, match="'record' takes no option bogus; its options: none"):
+        runtime.build(backend="record", bogus=1)
+
+
+@pytest.mark.parametrize("misspelt", ["walks.yaml", "agent/mine.yaml"])
+def test_an_overlay_file_amble_would_not_read_is_named(tmp_path: Path, misspelt: str) -> None:
+    (tmp_path / "agents").mkdir()
+    (tmp_path / "agents" / "mine.yaml").write_text("emotions: {happy: 1.0}\n")
+    (tmp_path / misspelt).parent.mkdir(exist_ok=True)
+    (tmp_path / misspelt).write_text("steering: {}\n")
+    with pytest.raises(ConfigError, match=f"{misspelt.split('/')[0]}: expected one of the files"):
+        runtime.build("mine", backend=None, configs=tmp_path)
