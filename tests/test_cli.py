@@ -490,7 +490,7 @@ def test_report_chi_square_on_known_counts(amble, tmp_path: Path) -> None:
               "n_agents": 1, "presets": ["neutral"], "actions": ACTIONS, "illustrative": False,
               "initial_rates_hz": {a: 0.0 for a in ACTIONS}}
     events = [{"t": 0.1 * i, "agent": 0, "event": "sampled", "action": a, "queue": "subconscious",
-               "resources": [], "priority": 1.0, "par": i}
+               "resources": ["head"], "priority": 1.0, "par": i}
               for i, a in enumerate(a for a, (o, _) in known.items() for _ in range(o))]
     expected = {a: known[a][1] if a in known else 0.0 for a in ACTIONS}
     summary = {"t": 100.0, "event": "summary", "expected": expected, "ticks": 1000, "overruns": 0}
