@@ -36,6 +36,10 @@ from .style import ARM_DOFS, GAIT, STYLE_DOFS, Styles, curve
 _LEGS = ("l", "r")
 _PACE_MARGIN = 0.85  # the share of a leg joint's velocity limit the gait keeps below
 _PACE_RECOVERY_PER_S = 0.05  # how fast a lowered speed cap lifts again, per second
+_MAX_PART_S = 0.1  # s; a longer tick is walked in parts (at most 3.5 steps/s: a third of a step a part)
+_YAW_MARGIN = 0.65  # the share of the hips' yaw range a turn may use
+_TURN_LIFT_M_PER_RAD = 0.15  # m of swing-foot lift per rad the foot turns (a foot turned on the spot lifts)
+_PINNED_SLOWDOWN = 0.97  # per tick, the speed cap of an agent whose ankle or hip yaw sits on its range's end
 _SOFT_MIN_M = 0.01  # how smoothly the pelvis height passes from one leg's reach to the other's
 GAIT_MODULATED = ("cadence_hz", "step_length_m", "lift_m", "arm_swing")
 POSTURE_OFFSETS = ("neck_pitch", "head_pitch", "upper_spine_pitch")
@@ -160,7 +164,15 @@ class Walk:
                         for j in (self._hips[0], self._knees[0], self._ankles[0], skeleton.lower_spine[0])}
         self._leg_dofs = [d for side in range(2) for j in (self._hips[side], self._knees[side], self._ankles[side])
                           for d in skeleton.joints[j].dofs]
-        self._leg_vmax = skeleton.max_velocity_rad_s[self._leg_dofs[: len(self._leg_dofs) // 2]]  # one leg's
+        one_leg = self._leg_dofs[: len(self._leg_dofs) // 2]
+        self._leg_vmax = skeleton.max_velocity_rad_s[one_leg]
+        hip_yaw = self._d["l_hip_yaw"]
+        self._hip_yaw_rad = min(-skeleton.lower_rad[hip_yaw], skeleton.upper_rad[hip_yaw])
+        # The joints whose range the gait must not run into (the knee rests on its end when straight).
+        watched = [k for k, d in enumerate(one_leg) if skeleton.dofs[d].name.startswith(("l_ankle", "l_hip_yaw"))]
+        self._watched = watched
+        self._watched_lo = skeleton.lower_rad[one_leg][watched] + 1e-6
+        self._watched_hi = skeleton.upper_rad[one_leg][watched] - 1e-6
         # M R M with M = diag(1, -1, 1) for the right-leg half of a (2n, 3, 3) stack, as a sign mask.
         self._mirror_signs = np.ones((2 * n_agents, 3, 3))
         self._mirror_signs[n_agents:] = np.outer([1.0, -1.0, 1.0], [1.0, -1.0, 1.0])
@@ -176,7 +188,15 @@ class Walk:
             self.turn_rad_s[agents] = np.clip(turn_rad_s, -self.cfg.max_turn_rad_s, self.cfg.max_turn_rad_s)
 
     def advance(self, dt_s: float, style: Styles, params: np.ndarray) -> None:
-        """Move the gait on by dt_s with each agent's blended style and parameters (n, n_parameters)."""
+        """Move the gait on by dt_s with each agent's blended style and parameters (n, n_parameters).
+
+        A long tick is walked in parts of at most _MAX_PART_S, so no foot lands twice in one part."""
+        parts = max(1, int(np.ceil(dt_s / _MAX_PART_S - 1e-9)))
+        for _ in range(parts):
+            self._advance(dt_s / parts, style, params)
+        self._dt_s = dt_s
+
+    def _advance(self, dt_s: float, style: Styles, params: np.ndarray) -> None:
         cfg = self.cfg
         factors = np.exp(params @ cfg.gait_weights.T)  # (n, 4) in GAIT_MODULATED order
         cadence0, step0, lift_m, lift_at, knee_bend = (style.gait[:, k] for k in self._gait_cols)
@@ -205,12 +225,18 @@ class Walk:
         step = np.where(stopping & (speed < cfg.stop_below_m_s), 0.0, step)  # the last step closes the feet
         self.sway = np.minimum(ratio, cfg.max_swing_ratio)
         self.swing = self.sway * factors[:, 3]
+        # A planted foot keeps its yaw while the heading turns, so its hip turns by the step's share of the turn
+        # (plus the pelvis's sway): turn no faster than the hips' yaw range allows at this cadence. A landing
+        # foot points half a step's turn ahead, so its hip goes from +half to -half of it over the stance.
+        sway_yaw = style.gait[:, self._sway_cols[0]] * self.sway
+        most = np.maximum(2.0 * cadence * (_YAW_MARGIN * self._hip_yaw_rad - sway_yaw), 0.0)
+        turn_rad_s = np.clip(self.turn_rad_s, -most, most)
+        lead_rad = turn_rad_s / (2.0 * cadence)
         # A standing agent starts stepping again when asked to move or to turn.
         self.standing &= stopping & (self.turn_rad_s == 0.0)
         moving = ~self.standing
-        self.heading_rad = self.heading_rad + np.where(moving, self.turn_rad_s * dt_s, 0.0)
+        self.heading_rad = self.heading_rad + np.where(moving, turn_rad_s * dt_s, 0.0)
         self.time_s += dt_s
-        self._dt_s = dt_s
         c, s = cos_sin(self.heading_rad)
         fwd, side = np.stack([c, s], axis=1), np.stack([-s, c], axis=1)  # the heading and its left
         old = self.phase
@@ -223,7 +249,7 @@ class Walk:
             was_stance = (old[k] < 0).astype(int)  # 1: the right foot stood, so the left one lands
             goal = self._goal(self.feet[k, was_stance], was_stance, fwd[k], side[k], step[k])
             self.feet[k, 1 - was_stance] = goal
-            self.foot_yaw[k, 1 - was_stance] = self.heading_rad[k]
+            self.foot_yaw[k, 1 - was_stance] = self.heading_rad[k] + lead_rad[k]
             self.pelvis_from[k] = 0.5 * (self.feet[k, was_stance] + goal)
             self.liftoff[k, was_stance] = self.feet[k, was_stance]
             self.liftoff_yaw[k, was_stance] = self.foot_yaw[k, was_stance]
@@ -241,11 +267,13 @@ class Walk:
         ease = u * u * (3 - 2 * u)       # zero speed at lift-off and at landing
         start = self.liftoff[rows, swing]
         self.feet[rows, swing] = start + (goal - start) * ease[:, None]
-        turn = wrap_angle(self.heading_rad - self.liftoff_yaw[rows, swing])
+        turn = wrap_angle(self.heading_rad + lead_rad - self.liftoff_yaw[rows, swing])
         self.foot_yaw[rows, swing] = self.liftoff_yaw[rows, swing] + turn * ease
         key = np.minimum(np.maximum(lift_at, 0.05), 0.95)
         rise = np.where(u < key, u / key, (1 - u) / (1 - key))
-        self.lift_z[rows, swing] = np.minimum(lift_m, step) * sine(0.5 * np.pi * rise) ** 2
+        # The foot lifts as far as it travels needs, turning on the spot too: never dragged along the floor.
+        travel = np.sqrt(np.einsum("ni,ni->n", goal - start, goal - start)) + _TURN_LIFT_M_PER_RAD * np.abs(turn)
+        self.lift_z[rows, swing] = np.minimum(lift_m, travel) * sine(0.5 * np.pi * rise) ** 2
         self.lift_z[rows, stance] = 0.0
         # The pelvis: from the midpoint at the last touch-down to the midpoint at the next, at even speed.
         self.root_xy = self.pelvis_from + (0.5 * (stance_xy + goal) - self.pelvis_from) * u[:, None]
@@ -327,6 +355,11 @@ class Walk:
             relaxed[relaxed > np.maximum(self.cfg.max_speed_m_s, self._natural_m_s)] = np.inf
             self.speed_cap_m_s = np.where(near, np.minimum(self.speed_cap_m_s, self.speed_m_s * _PACE_MARGIN
                                                            / np.maximum(worst, 1e-9)), relaxed)
+        # An ankle or a hip yaw on the end of its range cannot hold the foot flat on its goal: slow down.
+        ends = legs_rad[:, self._watched]
+        pinned = ((ends <= self._watched_lo) | (ends >= self._watched_hi)).any(axis=1).reshape(2, -1).any(axis=0)
+        if pinned.any():
+            self.speed_cap_m_s[pinned] = np.minimum(self.speed_cap_m_s[pinned], self.speed_m_s[pinned] * _PINNED_SLOWDOWN)
         self._legs_before = legs_rad
 
     def counter_rotate(self, q: np.ndarray, style_roll_pitch_yaw: np.ndarray) -> None:

@@ -178,3 +178,19 @@ def test_a_lowered_speed_cap_is_lifted_once_clear_and_never_overflows() -> None:
             w.advance(1 / 60, s, params)
             w.pose(s)
     assert np.isinf(w.speed_cap_m_s).all()  # clear of the limits: no cap at all
+
+
+@pytest.mark.parametrize(("preset", "speed_m_s", "turn_rad_s"),
+                         [("neutral", None, 1.2), ("sad", 0.3, -1.2), ("neutral", 0.0, 0.8), ("tired", 0.5, 1.2)])
+def test_turning_as_fast_as_a_user_may_ask_keeps_the_feet_planted(preset: str, speed_m_s: float | None,
+                                                                   turn_rad_s: float) -> None:
+    """The hips' yaw range bounds how fast a walker can turn at its cadence; turning on the spot lifts the feet."""
+    rt = runtime.build(preset, seed=0, rate_hz=30.0, backend=None)
+    rt.steer(speed_m_s=np.nan if speed_m_s is None else speed_m_s, turn_rad_s=turn_rad_s)
+    samples = recorded_run(rt, 15.0)
+    track = track_of(samples)
+    slip = track.slip_m_s()
+    assert np.all(slip < SLIP_M_S), f"planted feet slip {np.round(1000 * slip, 1)} mm/s"
+    assert track.lowest_m.min() > -FLOOR_M and track.lowest_m.max() < FLOOR_M
+    turned = np.unwrap(samples["heading_rad"][:, 0])
+    assert abs(turned[-1] - turned[0]) / 15.0 > 0.5  # it did turn, about half a turn every 6 s or faster
