@@ -40,6 +40,7 @@ from .style import Styles
 from .walk import Walk, WalkConfig
 
 _NECK_SHARE = 0.4      # of a head turn, the neck's part; the head does the rest
+_SETTLED = 1e-3  # a style weight this close to its target takes it
 _GLANCE_SHIFT_S = 0.35  # time to move the gaze from one glance to the next, at speed 1
 
 
@@ -117,6 +118,7 @@ class BodyAnimation:
         self.previous: np.ndarray | None = None
         self._emotions = np.full((agents.n, len(EMOTION_COLUMNS)), np.nan)  # those self._style was blended for
         self._style = styles
+        self._weights_now: np.ndarray | None = None  # style weights the walk has reached (n, n_styles)
         j = skeleton.joint
         arm = {s: (j(f"{s}_clavicle"), j(f"{s}_shoulder"), j(f"{s}_elbow"), j(f"{s}_wrist")) for s in "lr"}
         self._arm_dofs = {s: skeleton.dof_indices(arm[s][1:]) for s in "lr"}  # the clavicle keeps walking
@@ -175,8 +177,10 @@ class BodyAnimation:
     def pose(self, t_s: float, dt_s: float) -> tuple[np.ndarray, list[PAR]]:
         """Joint targets (n_agents, n_dofs) rad and the PARs completed this tick."""
         emotions = self.agents.params[:, EMOTION_COLUMNS]
-        if not (emotions == self._emotions).all():  # reblend only when some agent's emotions changed
-            self._style, self._emotions = self.styles.blend(self.agents.style_weights()), emotions
+        if not (emotions == self._emotions).all():  # reblend only while some agent's style weights move
+            self._style, self._emotions = self.styles.blend(self._style_weights(dt_s)), emotions
+            if self._weights_now is not None and not (self._weights_now == self.agents.style_weights()).all():
+                self._emotions = np.full_like(emotions, np.nan)  # still on the way: blend again next tick
         style = self._style
         self.walk.advance(dt_s, style, self.agents.params)
         q = self.walk.pose(style)  # becomes the nominal target: the walk, owned joints replaced by their owner's
@@ -230,6 +234,19 @@ class BodyAnimation:
             np.minimum(np.maximum(q, self.previous - step, out=q), self.previous + step, out=q)
         self.previous = q
         return q, completed
+
+    def _style_weights(self, dt_s: float) -> np.ndarray:
+        """The agents' style weights (n, n_styles), following their emotions over the walk's restyle_s: an
+        emotion set mid-stride reshapes the walk within a second, never in one tick (a jump in posture and
+        pelvis height would ask joints for more than their velocity limits)."""
+        target = self.agents.style_weights()
+        if self._weights_now is None:
+            self._weights_now = target
+        else:
+            step = (target - self._weights_now) * -np.expm1(-dt_s / self.walk.cfg.restyle_s)
+            moved = self._weights_now + step
+            self._weights_now = np.where(np.abs(target - moved) < _SETTLED, target, moved)
+        return self._weights_now
 
     def _set_head(self, q: np.ndarray, agents: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> None:
         """Pitch and yaw (each (k,) or a number) shared by the neck and the head, no roll."""

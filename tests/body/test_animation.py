@@ -231,14 +231,16 @@ def test_an_emotion_set_while_walking_restyles_the_walk_from_the_next_tick() -> 
     assert neutral[0] == pytest.approx(neutral[1]) and neutral[0] == pytest.approx(
         cadence[STYLES.index("neutral")], rel=0.1)
     rt.agents.set(1, "sad", 1.0)
-    # From the next tick the sad agent slows toward its style's pace (speed changes with bounded acceleration).
+    # From the next tick the sad agent slows toward its style's pace (style weights and speed follow smoothly).
     first = cadence_hz()
-    assert first[0] == pytest.approx(neutral[0], rel=1e-4) and first[1] < neutral[1] - 1e-3
+    assert first[0] == pytest.approx(neutral[0], rel=1e-4) and first[1] < neutral[1] - 1e-5
     for _ in range(90):
         slowed = cadence_hz()
     assert slowed[1] < cadence[STYLES.index("sad")] * 1.05
     rt.agents.set(1, "sad", 0.0)
-    assert cadence_hz()[1] > slowed[1]
+    for _ in range(90):
+        back = cadence_hz()
+    assert back[1] > slowed[1] + 0.1 and back[1] == pytest.approx(neutral[1], rel=0.05)
 
 
 # -- actions and blending ----------------------------------------------------------------------

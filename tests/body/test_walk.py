@@ -194,3 +194,20 @@ def test_turning_as_fast_as_a_user_may_ask_keeps_the_feet_planted(preset: str, s
     assert track.lowest_m.min() > -FLOOR_M and track.lowest_m.max() < FLOOR_M
     turned = np.unwrap(samples["heading_rad"][:, 0])
     assert abs(turned[-1] - turned[0]) / 15.0 > 0.5  # it did turn, about half a turn every 6 s or faster
+
+
+def test_an_emotion_set_mid_stride_reshapes_the_walk_without_a_jump() -> None:
+    """The pelvis (which a simulated body's base follows) moves no more in one tick after happy turns sad than
+    it does in a steady stride; before, the style jumped and the pelvis dropped 7 cm in one tick."""
+    rt = runtime.build("happy", seed=0, rate_hz=30.0, backend=None)
+    samples = recorded_run(rt, 5.0)
+    steady = np.abs(np.diff(samples["root_m"][:, 0, 2])).max()
+    rt.agents.set(0, "happy", 0.0)
+    rt.agents.set(0, "sad", 1.0)
+    after = recorded_run(rt, 5.0)
+    assert np.abs(np.diff(after["root_m"][:, 0, 2])).max() <= 1.05 * steady
+    # The sad posture (neck bowed) arrives well within the neck's velocity limit, not clamped to it.
+    neck = SK.dof("neck_pitch")
+    q = np.concatenate([samples["targets_rad"][-1:, 0, neck], after["targets_rad"][:30, 0, neck]])
+    assert np.abs(np.diff(q)).max() * 30.0 < 0.5 * SK.max_velocity_rad_s[neck]
+    assert after["root_m"][-1, 0, 2] != pytest.approx(samples["root_m"][-1, 0, 2], abs=1e-3)  # it did restyle
