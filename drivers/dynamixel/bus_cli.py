@@ -22,6 +22,7 @@ from runtime.base.errors import BusError, InputError
 from . import tables
 
 SCAN_BAUDS = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000, 4_000_000)  # tried in order without --baud
+SCAN_TRIES = 3  # per question to each servo: one reply missed on a busy host is not a "no"
 _X_SERIES = tables.control_table("XL430-W250")  # every X-series model has these items at these addresses
 
 
@@ -106,8 +107,11 @@ def scan(port_name: str, bauds: tuple[int, ...] = SCAN_BAUDS) -> tuple[int, list
                 position = _X_SERIES["Present Position"]  # read to try Fast Sync Read
                 group = GroupSyncRead(port, ph, position.address, position.size)
                 group.addParam(servo_id)
-                fast = group.fastSyncRead() == COMM_SUCCESS
-                error, result, _ = ph.read1ByteTxRx(port, servo_id, _X_SERIES["Hardware Error Status"].address)
+                fast = any(_fast_sync_read_answers(group) for _ in range(SCAN_TRIES))
+                for _ in range(SCAN_TRIES):
+                    error, result, _ = ph.read1ByteTxRx(port, servo_id, _X_SERIES["Hardware Error Status"].address)
+                    if result == COMM_SUCCESS:
+                        break
                 found.append(Found(servo_id, model_number, firmware, fast,
                                    error if result == COMM_SUCCESS else None))
             return baud, found
@@ -115,6 +119,15 @@ def scan(port_name: str, bauds: tuple[int, ...] = SCAN_BAUDS) -> tuple[int, list
         port.closePort()
     raise BusError(f"no servo answered on {port_name} at {', '.join(map(str, bauds))} baud "
                    "(check power, wiring and that the servos speak Protocol 2.0)")
+
+
+def _fast_sync_read_answers(group: Any) -> bool:
+    """One Fast Sync Read of ``group``; a stale reply read in place of its answer is no answer (dynamixel-sdk
+    4.1.0 raises IndexError on one, see ``DynamixelBackend._fast_sync_read``)."""
+    try:
+        return bool(group.fastSyncRead() == 0)  # COMM_SUCCESS
+    except IndexError:
+        return False
 
 
 def _scan(args: argparse.Namespace) -> int:

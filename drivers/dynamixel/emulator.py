@@ -19,8 +19,10 @@ advanced lazily from the emulator's clock (the wall clock, or a manual clock a t
 
 Realism switches: ``wire_time`` (10 bits per byte at the line's baud for requests and
 replies, plus each servo's Return Delay Time, slept precisely), and faults by rate (a seeded
-``numpy.random.Generator``) or on demand: dropped, CRC-corrupted or truncated replies, servos
-that vanish and come back, overload, overheating, input voltage.
+``numpy.random.Generator``) or on demand: dropped, CRC-corrupted or truncated replies, late
+replies (on demand only: held back and sent just ahead of the next reply, so the host's next
+transaction reads a stale packet first, as it does when a reply misses its packet timeout),
+servos that vanish and come back, overload, overheating, input voltage.
 
 Known departures from real servos: Fast Sync/Bulk Read replies carry each servo's segment
 CRC over that segment only (the SDK never checks them) and are not byte-stuffed (see
@@ -202,6 +204,7 @@ class Fault(enum.Enum):
     DROP = "drop"  # no reply at all: the SDK reports COMM_RX_TIMEOUT
     CORRUPT = "corrupt"  # the reply's CRC is wrong: COMM_RX_CORRUPT
     TRUNCATE = "truncate"  # the reply stops halfway: COMM_RX_CORRUPT after the SDK's timeout
+    LATE = "late"  # held back, then sent just ahead of the next reply: a timeout, then a stale reply read first
 
 
 @dataclass(frozen=True)
@@ -583,6 +586,7 @@ _STALE_S = 0.01  # a partial packet with no byte for this long is discarded (the
 class _Reply:
     delay_s: float  # the sender's Return Delay Time
     data: bytes
+    late: bool = False  # Fault.LATE: held back until the next reply
 
 
 @dataclass
@@ -626,6 +630,7 @@ class EmulatedBus:
         self._t_s = 0.0  # emulator clock, s since construction
         self._bus_free_s = 0.0  # perf_counter time the last reply's last byte left the wire
         self._last_rx_s = 0.0
+        self._late: list[bytes] = []  # Fault.LATE replies waiting for the next reply (serving thread only)
         self._capture: list[WireRecord] | None = None
         self._thread: threading.Thread | None = None
         self._stopping = False
@@ -842,7 +847,14 @@ class EmulatedBus:
         with self._lock:
             self.counters["requests"] += 1
             replies = self._execute(packet, self._sync(), line_bps)
+        if any(not r.late for r in replies):  # late replies go out just ahead of the next answer, read first
+            late, self._late = self._late, []
+            for data in late:
+                self._send(data)
         for reply in replies:
+            if reply.late:
+                self._late.append(reply.data)
+                continue
             if self.wire_time:
                 t_s += reply.delay_s + len(reply.data) * wire_s_per_byte
                 _sleep_until(t_s)
@@ -980,7 +992,8 @@ class EmulatedBus:
                 break
         if not segments:
             return []
-        return [_Reply(segments[0].servo.return_delay_s, _combined(segments, requests))]
+        return [_Reply(segments[0].servo.return_delay_s, _combined(segments, requests),
+                       late=any(s.fault == Fault.LATE for s in segments))]
 
     def _ping_params(self, servo: _Servo) -> bytes:
         return servo.get("Model Number").to_bytes(2, "little") + bytes((servo.firmware,))
@@ -994,7 +1007,7 @@ class EmulatedBus:
             data = _corrupted(data)
         elif fault == Fault.TRUNCATE:
             data = data[:len(data) // 2]
-        return _Reply(servo.return_delay_s, data)
+        return _Reply(servo.return_delay_s, data, late=fault == Fault.LATE)
 
     def _fault(self, servo: _Servo) -> Fault | None:
         if servo.faults:

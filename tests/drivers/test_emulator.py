@@ -3,7 +3,9 @@
 Every test talks to ``EmulatedBus`` through the SDK's PortHandler/PacketHandler and group
 classes exactly as the backend does; the bus's inspection API checks what the servos did.
 Most buses use the manual clock (``realtime=False``), so motion and heating are stepped
-exactly and no assertion depends on how fast the machine is.
+exactly and no assertion depends on how fast the machine is. The SDK waits up to 200 ms
+for a reply (``Port``): the emulator is a thread of this process, and on a loaded machine
+its replies come tens of milliseconds late, past the SDK's own 34 ms.
 """
 
 from __future__ import annotations
@@ -32,6 +34,15 @@ BAUD = 1_000_000
 A = {name: item.address for name, item in tables.control_table("XL430-W250").items.items()}  # X430 share these
 SERVOS = [ServoSpec(1, "XL430-W250"), ServoSpec(2, "XM430-W350"), ServoSpec(3, "XL430-W250")]
 VELOCITY_TICKS_S_PER_UNIT = tables.VELOCITY_RPM_PER_UNIT * tables.TICKS_PER_REV / 60
+REPLY_ALLOWANCE_MS = 200.0
+
+
+class Port(PortHandler):
+    """The SDK's port, waiting up to 200 ms for a reply (the SDK: 34 ms), so a busy host is not a silent servo."""
+
+    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (SDK name)
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout = self.tx_time_per_byte * packet_length + REPLY_ALLOWANCE_MS
 
 
 class Link:
@@ -39,7 +50,7 @@ class Link:
 
     def __init__(self, bus: EmulatedBus, baud: int = BAUD) -> None:
         self.bus = bus
-        self.port = PortHandler(bus.port)
+        self.port = Port(bus.port)
         assert self.port.openPort()
         self.baud(baud)
         self.ph = PacketHandler(2.0)
@@ -549,6 +560,23 @@ def test_fault_rates_repeat_with_the_seed() -> None:
     assert first != _results(seed=4)
 
 
+def test_a_late_reply_is_read_by_the_next_transaction(bus: EmulatedBus, link: Link) -> None:
+    """A canary for dynamixel-sdk 4.1.0: a fast sync read takes any status packet for its reply."""
+    group = GroupSyncRead(link.port, link.ph, A["Present Position"], 4)
+    for i in (1, 2, 3):
+        group.addParam(i)
+    bus.inject(1, Fault.LATE)
+    with bus.capture() as log:
+        assert link.ph.ping(link.port, 1)[1] == COMM_RX_TIMEOUT  # held back
+        assert link.ph.ping(link.port, 2) == (1020, COMM_SUCCESS, 0)  # a ping skips a reply from another ID
+    assert [r.data[4] for r in log if r.direction == "reply"] == [1, 2]  # the late one went out first
+    bus.inject(3, Fault.LATE)
+    assert link.ph.ping(link.port, 3)[1] == COMM_RX_TIMEOUT
+    with pytest.raises(IndexError):  # the stale ping reply of ID 3 taken for the fast read's: the SDK fails
+        group.fastSyncRead()
+    assert group.fastSyncRead() == COMM_SUCCESS
+
+
 def test_old_firmware_ignores_fast_sync_read() -> None:
     with EmulatedBus([ServoSpec(1, firmware=44), ServoSpec(2)], baud=BAUD, realtime=False) as bus:
         old = Link(bus)
@@ -588,6 +616,17 @@ def test_scan_lists_ids_models_firmware_and_fast_sync_read(capsys: pytest.Captur
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"{bus.port} at 57600 baud: 2 servos"
     assert lines[2].split() == ["1", "1060", "XL430-W250", "46", "yes", "none"]
+    assert lines[3].split() == ["4", "1020", "XM430-W350", "44", "no", "none"]
+
+
+def test_scan_asks_again_after_a_bad_reply(capsys: pytest.CaptureFixture[str]) -> None:
+    """Seed 1 draws: both ping replies fine, then a CRC error on servo 1's Fast Sync Read, then fine again."""
+    with EmulatedBus([ServoSpec(1), ServoSpec(4, "XM430-W350", firmware=44)], baud=57_600,
+                     faults=FaultRates(corrupt=0.3), seed=1) as bus:
+        assert cli.main(["bus", "scan", "--port", bus.port]) == 0
+        assert bus.counters["fault_corrupt"] == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[2].split() == ["1", "1060", "XL430-W250", "46", "yes", "none"]  # not "no" for one bad reply
     assert lines[3].split() == ["4", "1020", "XM430-W350", "44", "no", "none"]
 
 
