@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -20,7 +21,7 @@ from drivers.dynamixel import bus_cli  # noqa: E402
 from drivers.backend import Reports  # noqa: E402
 from runtime.base import config  # noqa: E402
 from runtime.base.errors import AmbleError, InputError  # noqa: E402
-from runtime.output.progress import ProgressLine  # noqa: E402
+from runtime.output.progress import LogHandler, ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "walk", "bus", "sim")  # bench/bench_NAME.py
@@ -66,6 +67,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--view-agent", type=int, default=0, metavar="K", help="the agent for --bvh and --plot")
     run.add_argument("--configs", metavar="DIR", help="a folder of your own configs over the shipped ones: its "
                      "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
+    chatter = run.add_mutually_exclusive_group()
+    chatter.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors (a lost servo, "
+                         "a torque off that failed), not start-up and end-of-run messages")
+    chatter.add_argument("-v", "--verbose", action="store_true", help="also log debug messages")
 
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
     check.add_argument("configs", nargs="*", metavar="CONFIG")
@@ -111,11 +116,22 @@ def main(argv: list[str] | None = None) -> int:
         return 141  # 128 + SIGPIPE, what a shell reports for a program killed by the closed pipe
 
 
+def _log_to_stderr(level: int) -> None:
+    """Messages of the ``amble.*`` loggers (the bodies') to stderr, on lines of their own beside the progress."""
+    logger = logging.getLogger("amble")
+    for handler in [h for h in logger.handlers if isinstance(h, LogHandler)]:  # main() may run twice in a process
+        logger.removeHandler(handler)
+    logger.addHandler(LogHandler(sys.stderr))
+    logger.setLevel(level)
+    logger.propagate = False
+
+
 def _run(args: argparse.Namespace) -> int:
     from runtime.builder import build
     from runtime.output.samples import JointRecorder
     from runtime.output.trace import TraceWriter
 
+    _log_to_stderr(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
     for name, value in (("--seconds", args.seconds), ("--rate", args.rate)):
         if not 0 < value < float("inf"):
             raise InputError(f"{name} must be a positive number, got {value:g}")
