@@ -59,7 +59,12 @@ faults:
                               # again and eased back from where it is
   hardware_error_poll_s: 0.5  # s between reads of each servo's Hardware Error Status (group reads
                               # drop the error byte). Overload, overheating, electrical shock or an
-                              # encoder error: torque off on that servo, joint marked faulted.
+                              # encoder error: torque off on that servo, joint marked faulted. The
+                              # same read takes Bus Watchdog: one that fired unnoticed is re-armed.
+  startup_patience_s: 1.0     # s: at start-up, on a bus where servos answer, a packet that gets no
+                              # reply is sent again until this long has passed (the retries above
+                              # are always made), so a host that stalls does not refuse to start.
+                              # A port where no servo answers a ping fails at once.
 
 close:
   timeout_s: 4.0              # s: the longest close may ease towards rest; torque goes off after it

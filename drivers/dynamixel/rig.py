@@ -96,6 +96,7 @@ class FaultPolicy:
     quarantine_after_ticks: int   # consecutive silent ticks before a servo is quarantined
     reprobe_every_s: float
     hardware_error_poll_s: float  # per servo
+    startup_patience_s: float     # how long start-up keeps asking a servo on a bus that answers
 
 
 @dataclass(frozen=True)
@@ -171,12 +172,14 @@ def load_rig(name_or_path: str | Path) -> Rig:
         latency_ms=bus.get("latency_ms", 4).number(0.0, 100.0),
     )
     faults_node = root["faults"]
-    faults_node.mapping(allowed=("retries", "quarantine_after_ticks", "reprobe_every_s", "hardware_error_poll_s"))
+    faults_node.mapping(allowed=("retries", "quarantine_after_ticks", "reprobe_every_s", "hardware_error_poll_s",
+                                 "startup_patience_s"))
     faults = FaultPolicy(
         retries=faults_node["retries"].integer(0, 10),
         quarantine_after_ticks=faults_node["quarantine_after_ticks"].integer(1, 1000),
         reprobe_every_s=faults_node["reprobe_every_s"].number(0.0, 3600.0, lo_open=True),
         hardware_error_poll_s=faults_node["hardware_error_poll_s"].number(0.0, 3600.0, lo_open=True),
+        startup_patience_s=faults_node.get("startup_patience_s", 1.0).number(0.0, 60.0),
     )
     close_node = root["close"]
     close_node.mapping(allowed=("timeout_s", "tolerance_rad"))

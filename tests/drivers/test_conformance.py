@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_rig import on_a_busy_host
 
 from drivers.backend import JointState
 from runtime.body.joints import JointSpec
@@ -27,12 +28,12 @@ def test_record_backend_conforms_on_the_canonical_skeleton() -> None:
 
 
 def test_dynamixel_backend_conforms_on_the_emulator() -> None:
-    rig = load_rig("upper_body_xl430")
+    rig = on_a_busy_host(load_rig("upper_body_xl430"))
     with EmulatedBus([ServoSpec(j.servo_id, j.model.name) for j in rig.joints], baud=1_000_000) as bus:
         def safe(backend: object) -> bool:
             return not any(bus.state(i).torque_enabled for i in bus.ids)
 
-        check_backend(lambda: DynamixelBackend(rig, port=bus.port, joint_space="rig", log=lambda line: None),
+        check_backend(lambda: DynamixelBackend(rig, port=bus.port, joint_space="rig"),
                       rig.specs, is_safe=safe)
 
 

@@ -3,10 +3,21 @@
 What the servos saw is judged from the emulator (control tables, torque) and from the
 bytes on the wire (``EmulatedBus.capture``, decoded with the emulator's packet reader).
 Waits are bounded loops; nothing asserts how long something took.
+
+The tests pass on a loaded machine: they assert what must hold whatever the host's timing
+(torque off at the end, goals inside the limits and the velocity limits, every servo
+answering again), never how many comm errors, retries or watchdog re-arms a run had; those
+depend on the host and are measured in bench/bench_bus.py. The rig allows 40 ms of reply
+latency (``test_rig.busy_host``), since the emulator is a thread of this busy process.
 """
 
 from __future__ import annotations
 
+import json
+import logging
+import os
+import re
+import select
 import signal
 import subprocess
 import sys
@@ -19,7 +30,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_rig import rig_variant
+from test_rig import busy_host, on_a_busy_host, rig_variant
 
 from runtime.body.joints import JointSpec
 from drivers.dynamixel import tables
@@ -32,7 +43,7 @@ from runtime.body.skeleton import load_body
 
 from runtime import build
 
-RIG = load_rig("upper_body_xl430")
+RIG = on_a_busy_host(load_rig("upper_body_xl430"))
 DT_S = 0.01
 TABLE = tables.control_table("XL430-W250")
 ADDRESS = {name: item.address for name, item in TABLE.items.items()}
@@ -48,27 +59,41 @@ def bus() -> Iterator[EmulatedBus]:
         yield emulated
 
 
+@pytest.fixture(autouse=True)
+def messages(caplog: pytest.LogCaptureFixture) -> pytest.LogCaptureFixture:
+    """The backend's log (the ``amble.dynamixel`` logger), every level: ``messages.messages``."""
+    caplog.set_level(logging.DEBUG, logger="amble.dynamixel")
+    return caplog
+
+
 @pytest.fixture
 def quick_rig(tmp_path: Path) -> Rig:
     """The shipped rig with calibration offsets, and fault timings short enough for a test."""
     def edit(data: dict[str, Any]) -> None:
+        busy_host(data)
         for name, offset in (("torso_yaw", 37), ("l_elbow", 150), ("r_shoulder_pitch", -80), ("r_elbow", -60)):
             data["joints"][name]["zero_offset_ticks"] = offset
         data["faults"].update(reprobe_every_s=0.2, hardware_error_poll_s=0.1)
     return load_rig(rig_variant(tmp_path, edit, "quick"))
 
 
-def faults_but_watchdog(backend: DynamixelBackend) -> list:
-    """The backend's fault events without bus-watchdog re-arms, which any host stall over 100 ms adds."""
-    return [e for e in backend.fault_events() if e.kind != "watchdog"]
+@pytest.fixture
+def rig_file(tmp_path: Path) -> Path:
+    """The shipped rig as a file, with the reply latency of ``busy_host``, for ``amble run --rig``."""
+    return rig_variant(tmp_path, busy_host, "busy")
+
+
+def faults_of(backend: DynamixelBackend, joint: str) -> list:
+    """The backend's fault events for one joint: a loaded host adds others (watchdog re-arms after a
+    stall, a servo quarantined and recovered) that are not the fault under test."""
+    return [e for e in backend.fault_events() if e.joint == joint]
 
 
 class Opened:
-    """An opened backend in rig joint space with its log, ticked at DT_S of wall-clock time."""
+    """An opened backend in rig joint space, ticked at DT_S of wall-clock time."""
 
     def __init__(self, bus: EmulatedBus, rig: Rig = RIG, dt_s: float = DT_S) -> None:
-        self.log: list[str] = []
-        self.backend = DynamixelBackend(rig, port=bus.port, joint_space="rig", log=self.log.append)
+        self.backend = DynamixelBackend(rig, port=bus.port, joint_space="rig")
         self.rig, self.bus, self.dt_s = rig, bus, dt_s
 
     def __enter__(self) -> Opened:
@@ -88,7 +113,7 @@ class Opened:
             self.tick(targets_rad)
             if done():
                 return
-        raise AssertionError(f"not reached within {max_ticks} ticks; log: {self.log}")
+        raise AssertionError(f"not reached within {max_ticks} ticks (the backend's log is below)")
 
 
 def rest(rig: Rig = RIG) -> np.ndarray:
@@ -201,41 +226,81 @@ def test_start_holds_the_present_pose_then_eases(bus: EmulatedBus) -> None:
         assert abs(first[j.servo_id] - j.to_ticks(angle)) <= j.max_velocity_rad_s * DT_S * j.model.ticks_per_rad + 1
 
 
-def test_start_outside_limits_moves_to_the_limit(bus: EmulatedBus) -> None:
+def test_start_outside_limits_moves_to_the_limit(bus: EmulatedBus, messages: pytest.LogCaptureFixture) -> None:
     elbow = next(j for j in RIG.joints if j.name == "l_elbow")
     bus.write_item(elbow.servo_id, "Present Position", elbow.to_ticks(-0.4))
     with bus.capture() as wire, Opened(bus) as rig:
-        assert any("l_elbow" in line and "outside its limits" in line for line in rig.log)
+        assert any("l_elbow" in line and "outside its limits" in line for line in messages.messages)
         assert goals_at_torque_on(wire)[elbow.servo_id] == elbow.to_ticks(elbow.min_rad)  # held at the limit
         rig.tick(rest())
         rig.until(lambda: bus.state(elbow.servo_id).position_ticks >= elbow.to_ticks(elbow.min_rad), rest())
 
 
 @pytest.mark.parametrize("specs, baud, finding", [
-    ([s for s in servos() if s.id != 9], 1_000_000, r"l_elbow \(ID 9\)"),                  # a servo missing
+    ([s for s in servos() if s.id != 9], 1_000_000, r"no reply from l_elbow \(ID 9\)"),          # a servo missing
     ([ServoSpec(s.id, "XL430-W250") if s.id == 1 else s for s in servos()], 1_000_000,  # the wrong model
      "torso_yaw.*XL430-W250"),
-    (servos(), 57_600, "factory default 57600"),                                       # servos at factory baud
+    (servos(), 57_600, r"no servo answered .* at 1000000 bps.*the factory default is 57600 bps \(--baud 57600\)"),
 ])
-def test_a_wrong_bus_is_refused_by_name_with_torque_off(specs: list[ServoSpec], baud: int, finding: str) -> None:
+def test_a_wrong_bus_is_refused_by_name_leaving_the_servos_as_they_were(
+        specs: list[ServoSpec], baud: int, finding: str, messages: pytest.LogCaptureFixture) -> None:
     with EmulatedBus(specs, baud=baud) as wrong:
-        with pytest.raises(BusError, match=finding):
+        with wrong.capture() as wire, pytest.raises(BusError, match=finding) as refused:
             Opened(wrong).__enter__()
         assert not any(torque(wrong).values())
+    assert str(refused.value).endswith("; torque was never turned on, the servos are as they were")
+    assert [p for p in requests(wire) if p.instruction != tables.Instruction.PING] == []  # pings, nothing written
+    assert not any("cut servo power" in line for line in messages.messages)
+
+
+def test_the_baud_just_tried_is_not_the_hint(messages: pytest.LogCaptureFixture) -> None:
+    """Servos at 1 Mbps, the user tried the factory 57600: say what happened, do not suggest 57600 again."""
+    with EmulatedBus(servos(), baud=1_000_000) as bus:
+        backend = DynamixelBackend(RIG, port=bus.port, baud_bps=57_600, joint_space="rig")
+        with pytest.raises(BusError) as refused:
+            backend.open(RIG.specs, 1, DT_S)
+    message = str(refused.value)
+    assert re.match(r"no servo answered on \S+ at 57600 bps: .*`amble bus scan --port \S+` tries every rate\); "
+                    r"torque was never turned on, the servos are as they were$", message), message
+    assert "--baud" not in message
+    assert backend.outcome == "torque was never turned on, the servos are as they were"
+    assert not any("cut servo power" in line for line in messages.messages)
+
+
+def test_a_write_without_a_reply_is_no_reply_not_a_refusal() -> None:
+    """A servo that answers pings and reads but not writes (Status Return Level 1) gets "no reply"."""
+    with EmulatedBus(servos(), baud=1_000_000) as bus:
+        bus.write_item(1, "Status Return Level", 1)
+        with pytest.raises(BusError) as refused:
+            Opened(bus).__enter__()
+        assert not any(torque(bus).values())
+    message = str(refused.value)
+    assert re.match(r"torso_yaw \(ID 1\): no reply in \d+ tries to the write of Torque Enable = 0; ", message), message
+    assert message.endswith("; torque was never turned on; no reply from torso_yaw (ID 1)"), message
+    assert "accept" not in message and "refused" not in message and "cut servo power" not in message
+
+
+def test_a_servo_slow_to_answer_at_start_up_is_asked_again(bus: EmulatedBus) -> None:
+    """Six replies lost in a row (a host that stalls at start-up), more than the retries: the bus answers,
+    so start-up keeps asking for faults.startup_patience_s rather than refusing the rig."""
+    bus.inject(3, Fault.DROP, count=6)
+    with Opened(bus):
+        assert all(torque(bus).values())
+    assert bus.counters["fault_drop"] == 6
 
 
 def test_no_such_port_and_more_than_one_agent(bus: EmulatedBus) -> None:
     with pytest.raises(BusError, match="cannot open serial port"):
-        DynamixelBackend(RIG, port="/dev/amble-no-such-port", joint_space="rig", log=print).open(RIG.specs, 1, DT_S)
+        DynamixelBackend(RIG, port="/dev/amble-no-such-port", joint_space="rig").open(RIG.specs, 1, DT_S)
     with pytest.raises(AmbleError, match="one agent"):
-        DynamixelBackend(RIG, port=bus.port, log=print).open((), 2, DT_S)
+        DynamixelBackend(RIG, port=bus.port).open((), 2, DT_S)
 
 
-def test_old_firmware_falls_back_to_sync_read() -> None:
+def test_old_firmware_falls_back_to_sync_read(messages: pytest.LogCaptureFixture) -> None:
     old = tables.FAST_SYNC_READ_MIN_FIRMWARE - 1
     with EmulatedBus(servos(firmware=old), baud=1_000_000) as bus, Opened(bus) as rig:
         assert rig.backend.stats.read_mode == "sync read"
-        assert any("using sync read" in line for line in rig.log)
+        assert any("using sync read" in line for line in messages.messages)
         rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - rest()) < 0.02)), rest())
 
 
@@ -303,28 +368,53 @@ def test_ticks_and_radians_through_the_bus_both_ways(bus: EmulatedBus, quick_rig
 
 @pytest.mark.parametrize("fault", [Fault.DROP, Fault.CORRUPT, Fault.TRUNCATE])
 def test_a_bad_reply_is_retried_and_counted(bus: EmulatedBus, fault: Fault) -> None:
-    """A 50 ms tick leaves time to retry the group read (a timeout costs the SDK's packet timeout)."""
-    with Opened(bus, dt_s=0.05) as rig:
+    """A 250 ms tick leaves time to retry the group read (a timeout costs the packet timeout, ~82 ms here)."""
+    with Opened(bus, dt_s=0.25) as rig:
         rig.tick(rest())
-        errors = rig.backend.stats.comm_errors
+        errors, retries = rig.backend.stats.comm_errors, rig.backend.stats.retries
         rig.backend.write(rest()[None])
         bus.inject(5, fault)
-        state = rig.backend.read()
-        assert rig.backend.stats.comm_errors == errors + 1
-        assert rig.backend.stats.retries == 1
-        assert state.faults == {} and rig.backend.lost_resources() == Resource(0)
+        with bus.capture() as wire:
+            state = rig.backend.read()
+        assert rig.backend.stats.comm_errors > errors  # counted (a busy host may add more)
+        assert rig.backend.stats.retries > retries     # and the group read tried again within the tick
+        sent = requests(wire)
+        assert sum(p.instruction == tables.Instruction.FAST_SYNC_READ for p in sent) >= 2
+        position = ADDRESS["Present Position"].to_bytes(2, "little")
+        assert [p for p in sent if p.instruction == tables.Instruction.READ and p.params[:2] == position] == []
+        assert state.faults == {} and rig.backend.lost_resources() == Resource(0)  # no servo read alone: it worked
 
 
 def test_no_budget_left_means_each_servo_is_read_alone(bus: EmulatedBus) -> None:
     with Opened(bus) as rig:
         rig.tick(rest())
         time.sleep(2 * DT_S)  # the tick's budget is spent: no group retry, the servos are read one by one
+        retries = rig.backend.stats.retries
         bus.inject(5, Fault.DROP)
         bus.write_item(7, "Goal Position", 2100)
         bus.write_item(7, "Present Position", 2100)
-        position = rig.backend.read().position_rad[0]
-        assert rig.backend.stats.retries == 0 and rig.backend.stats.comm_errors == 1
+        with bus.capture() as wire:
+            position = rig.backend.read().position_rad[0]
+        assert rig.backend.stats.retries == retries and rig.backend.stats.comm_errors >= 1
         assert position[6] == pytest.approx(RIG.joints[6].to_rad(2100))
+        alone = {p.id for p in requests(wire) if p.instruction == tables.Instruction.READ}
+        assert alone >= set(bus.ids)  # every servo read on its own
+
+
+def test_a_late_reply_is_a_comm_error_not_a_crash(bus: EmulatedBus, quick_rig: Rig) -> None:
+    """A servo coming back whose first reply (to the re-probe's ping) is late: the next transaction, a
+    fast sync read, reads that stale packet first; dynamixel-sdk 4.1.0 takes it for the fast read's reply
+    and raises IndexError. The backend counts it as a comm error, and the servo rejoins at the next ping."""
+    sid = next(j.servo_id for j in quick_rig.joints if j.name == "l_elbow")
+    with Opened(bus, quick_rig) as rig:
+        rig.tick(rest(quick_rig))
+        bus.vanish(sid)
+        rig.until(lambda: "l_elbow" in rig.backend.read().faults, rest(quick_rig))
+        bus.inject(sid, Fault.LATE)
+        bus.reappear(sid)
+        rig.until(lambda: "l_elbow" not in rig.backend.read().faults, rest(quick_rig))
+        assert bus.counters["fault_late"] == 1
+        assert [e.kind for e in faults_of(rig.backend, "l_elbow")] == ["lost", "recovered"]
 
 
 def test_a_vanishing_servo_is_quarantined_and_recovers(bus: EmulatedBus, quick_rig: Rig) -> None:
@@ -335,15 +425,15 @@ def test_a_vanishing_servo_is_quarantined_and_recovers(bus: EmulatedBus, quick_r
         rig.tick(rest(quick_rig))
         bus.vanish(sid)
         rig.until(lambda: "l_elbow" in rig.backend.read().faults, rest(quick_rig))
-        assert rig.backend.lost_resources() == Resource.LEFT_ARM
-        events = faults_but_watchdog(rig.backend)
-        assert [(e.joint, e.kind, e.resources) for e in events] == [("l_elbow", "lost", Resource.LEFT_ARM)]
+        assert Resource.LEFT_ARM in rig.backend.lost_resources()
+        events = faults_of(rig.backend, "l_elbow")
+        assert [(e.kind, e.resources) for e in events] == [("lost", Resource.LEFT_ARM)]
         # the rest keep running
         target = rest(quick_rig) + np.where(others, 0.1, 0.0)
         rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - target)[others] < 0.02)), target)
         bus.reappear(sid)
-        rig.until(lambda: "l_elbow" not in rig.backend.read().faults, target)
-        assert [e.kind for e in faults_but_watchdog(rig.backend)] == ["recovered"]
+        rig.until(lambda: rig.backend.read().faults == {}, target)  # every servo answers again
+        assert [e.kind for e in faults_of(rig.backend, "l_elbow")] == ["recovered"]
         assert rig.backend.lost_resources() == Resource(0) and bus.state(sid).torque_enabled
         target[elbow] = 0.6
         rig.until(lambda: abs(rig.backend.read().position_rad[0, elbow] - 0.6) < 0.02, target)
@@ -362,8 +452,8 @@ def test_overload_and_overheating_turn_that_servo_off(bus: EmulatedBus, quick_ri
             bus.set_temperature(neck.servo_id, 95.0)
         rig.until(lambda: "neck_pan" in rig.backend.read().faults, rest(quick_rig))
         assert kind in rig.backend.read().faults["neck_pan"]
-        assert [(e.joint, e.kind) for e in faults_but_watchdog(rig.backend)] == [("neck_pan", kind)]
-        assert rig.backend.lost_resources() == Resource.HEAD
+        assert [e.kind for e in faults_of(rig.backend, "neck_pan")] == [kind]
+        assert Resource.HEAD in rig.backend.lost_resources()
         assert not bus.state(neck.servo_id).torque_enabled
         assert sum(torque(bus).values()) == len(quick_rig.joints) - 1
         for _ in range(40):  # faulted is not quarantined: it stays off, nobody re-probes it back
@@ -375,9 +465,9 @@ def test_input_voltage_is_reported_not_fatal(bus: EmulatedBus, quick_rig: Rig) -
     with Opened(bus, quick_rig) as rig:
         bus.set_input_voltage(3, 5.0)
         events: list = []
-        rig.until(lambda: bool(events.extend(faults_but_watchdog(rig.backend)) or events), rest(quick_rig))
-        assert [(e.joint, e.kind) for e in events] == [("neck_pan", "input_voltage")]
-        assert rig.backend.read().faults == {} and bus.state(3).torque_enabled
+        rig.until(lambda: bool(events.extend(faults_of(rig.backend, "neck_pan")) or events), rest(quick_rig))
+        assert [e.kind for e in events] == ["input_voltage"]
+        assert "neck_pan" not in rig.backend.read().faults and bus.state(3).torque_enabled
 
 
 def test_an_error_latched_before_start_leaves_that_joint_off(bus: EmulatedBus) -> None:
@@ -388,7 +478,7 @@ def test_an_error_latched_before_start_leaves_that_joint_off(bus: EmulatedBus) -
         assert [sid for sid, on in torque(bus).items() if not on] == [14]
 
 
-def test_a_port_that_goes_away_is_a_bus_error_and_close_still_returns() -> None:
+def test_a_port_that_goes_away_is_a_bus_error_and_close_still_returns(messages: pytest.LogCaptureFixture) -> None:
     with EmulatedBus(servos(), baud=1_000_000) as gone:
         rig = Opened(gone).__enter__()
         rig.tick(rest())
@@ -396,7 +486,9 @@ def test_a_port_that_goes_away_is_a_bus_error_and_close_still_returns() -> None:
         for _ in range(3):
             rig.tick(rest())
     rig.backend.close()
-    assert any("could not turn torque off" in line for line in rig.log), rig.log
+    assert "could not turn torque off on torso_yaw (ID 1)" in rig.backend.outcome
+    assert rig.backend.outcome.endswith("cut servo power")
+    assert [r.levelname for r in messages.records if r.getMessage() == rig.backend.outcome] == ["ERROR"]
 
 
 def test_a_stalled_host_trips_the_watchdog_and_is_re_armed(bus: EmulatedBus) -> None:
@@ -406,8 +498,23 @@ def test_a_stalled_host_trips_the_watchdog_and_is_re_armed(bus: EmulatedBus) -> 
         assert all(bus.read_item(i, "Bus Watchdog") == tables.BUS_WATCHDOG_TRIPPED for i in bus.ids)
         target = rest() + 0.05
         rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - target) < 0.02)), target)
-        assert [e.kind for e in rig.backend.fault_events()] == ["watchdog"]
+        kinds = {e.kind for e in rig.backend.fault_events() if not e.joint}  # the rig's own events, not a joint's
+        assert kinds == {"watchdog"}  # re-armed at least once (a busy host may stall again and add more)
         assert all(bus.read_item(i, "Bus Watchdog") == RIG.bus.bus_watchdog_ms // 20 for i in bus.ids)
+
+
+def test_a_watchdog_that_fired_unnoticed_is_re_armed(bus: EmulatedBus, quick_rig: Rig) -> None:
+    """The servos' bus watchdog fired with no silence the host measured (on a real bus a late adapter, here a
+    starved emulator thread): they stop and refuse goals; the health poll finds it and re-arms them."""
+    with Opened(bus, quick_rig) as rig:
+        rig.tick(rest(quick_rig))
+        for i in bus.ids:  # fired: stopped where they are, goals refused until Bus Watchdog is written 0
+            bus.write_item(i, "Goal Position", bus.state(i).position_ticks)
+            bus.write_item(i, "Bus Watchdog", tables.BUS_WATCHDOG_TRIPPED)
+        target = rest(quick_rig) + 0.05
+        rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - target) < 0.02)), target)
+        assert "watchdog" in {e.kind for e in rig.backend.fault_events() if not e.joint}
+        assert all(bus.read_item(i, "Bus Watchdog") == quick_rig.bus.bus_watchdog_ms // 20 for i in bus.ids)
 
 
 # -- exit paths ---------------------------------------------------------------------------------
@@ -434,6 +541,18 @@ def test_close_eases_to_rest_then_torque_off_and_may_repeat(bus: EmulatedBus) ->
     assert_safe(bus)
 
 
+def test_close_after_a_watchdog_trip_nobody_saw_still_eases_to_rest(bus: EmulatedBus) -> None:
+    with Opened(bus) as rig:
+        away = rest() + np.array([0.3 if j.max_rad >= j.rest_rad + 0.3 else -0.1 for j in RIG.joints])
+        rig.until(lambda: bool(np.all(np.abs(rig.backend.read().position_rad[0] - away) < 0.02)), away)
+        for i in bus.ids:  # fired just now: stopped, refusing goals, and no health poll has seen it yet
+            bus.write_item(i, "Goal Position", bus.state(i).position_ticks)
+            bus.write_item(i, "Bus Watchdog", tables.BUS_WATCHDOG_TRIPPED)
+        rig.backend.close()
+        assert rig.backend.outcome == "eased to rest, torque off on 14 of 14"
+        assert_safe(bus)
+
+
 class NaNAnimation:
     """The animation seam with a bug: after a few ticks it produces NaN (the runtime raises mid-run)."""
 
@@ -453,7 +572,7 @@ class NaNAnimation:
 
 
 def test_an_exception_in_the_runtime_leaves_the_rig_safe(bus: EmulatedBus) -> None:
-    rt = build("neutral", 1, seed=0, animate=False, backend=DynamixelBackend(RIG, port=bus.port, log=lambda line: None))
+    rt = build("neutral", 1, seed=0, animate=False, backend=DynamixelBackend(RIG, port=bus.port))
     rt.animation = NaNAnimation(load_body().dofs, after_ticks=20)  # the canonical skeleton's joints
     with pytest.raises(ValueError, match="non-finite"):
         with rt:  # opens the rig, and closes it whatever happens, as `amble run` does
@@ -461,34 +580,58 @@ def test_an_exception_in_the_runtime_leaves_the_rig_safe(bus: EmulatedBus) -> No
     assert_safe(bus)
 
 
-def amble(*args: object, cwd: Path) -> subprocess.Popen:
+def amble(*args: object, cwd: Path, stderr: int = subprocess.PIPE) -> subprocess.Popen:
+    """``amble ARGS`` in a subprocess. Ctrl-C reaches it even when these tests run in a background job
+    (a shell starts those with SIGINT ignored, and a child inherits that)."""
     return subprocess.Popen([sys.executable, "-m", "runtime.cli", *map(str, args)], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=stderr, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
-def test_amble_run_drives_the_emulated_rig_end_to_end(bus: EmulatedBus, tmp_path: Path) -> None:
+def assert_goals_keep_the_limits(goals: list[dict[int, int]], dt_s: float, rig: Rig = RIG) -> None:
+    """Every goal on the wire inside its joint's limits, and no step between two goals faster than its
+    velocity limit allows in one control period (the backend's rate limit, whatever the host's timing)."""
+    for j in rig.joints:
+        lo, hi = sorted((j.to_ticks(j.min_rad), j.to_ticks(j.max_rad)))
+        step = j.max_velocity_rad_s * dt_s * j.model.ticks_per_rad + 1
+        sent = [g[j.servo_id] for g in goals if j.servo_id in g]
+        assert all(lo <= t <= hi for t in sent), (j.name, min(sent), max(sent), lo, hi)
+        assert all(abs(b - a) <= step for a, b in zip(sent, sent[1:])), (j.name, step)
+
+
+def test_amble_run_drives_the_emulated_rig_end_to_end(bus: EmulatedBus, tmp_path: Path, rig_file: Path) -> None:
     with bus.capture() as wire:
-        proc = amble("run", "--backend", "dynamixel", "--rig", "upper_body_xl430", "--port", bus.port,
+        proc = amble("run", "--backend", "dynamixel", "--rig", rig_file, "--port", bus.port,
                      "--agent", "happy", "--seconds", "4", "--rate", "50", "--trace", "trace.jsonl", cwd=tmp_path)
         out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
-    assert "Traceback" not in err and "dynamixel: 0 comm errors, all joints ok" in out, (out, err)
-    assert (tmp_path / "trace.jsonl").read_text().count("\n") >= 2
+    assert "Traceback" not in err, err
+    assert "dynamixel: eased to rest, torque off on 14 of 14\n" in err, err  # said at the end of a run on a port
+    ticks = int(re.search(r"^ran 1 agent\(s\) for 4\.0 s at 50 Hz: (\d+) ticks", out, re.M).group(1))
+    # every servo answers at the end, however many comm errors a busy host caused on the way
+    assert re.search(r"^dynamixel: \d+ comm errors, all joints ok$", out, re.M), out
+    lines = [json.loads(line) for line in (tmp_path / "trace.jsonl").read_text().splitlines()]
+    assert lines[0]["format"] and lines[-1]["event"] == "summary"
+    faults = [(e["kind"], e["joint"]) for e in lines if e.get("event") == "fault" and e["joint"]]
+    assert all(faults.count(("lost", name)) == faults.count(("recovered", name)) for _, name in faults), faults
     goals = sync_goals(wire)
-    assert len(goals) >= 100  # one sync write per tick, and more while easing to rest
+    assert len(goals) >= ticks  # one sync write per tick, and more while easing to rest
+    assert_goals_keep_the_limits(goals, 1 / 50)
     moved = {sid for sid in bus.ids if len({g[sid] for g in goals}) > 5}
     assert moved >= {1, 3, 6, 11}, moved  # the walk swings the arms, turns the torso and the head
     assert_safe(bus)
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 128 + signal.SIGTERM)])
-def test_ctrl_c_and_sigterm_leave_the_rig_safe(bus: EmulatedBus, tmp_path: Path, signum: int, code: int) -> None:
-    proc = amble("run", "--backend", "dynamixel", "--port", bus.port, "--seconds", "120", "--trace", "t.jsonl",
-                 cwd=tmp_path)
+def test_ctrl_c_and_sigterm_leave_the_rig_safe(bus: EmulatedBus, tmp_path: Path, rig_file: Path, signum: int,
+                                               code: int) -> None:
+    proc = amble("run", "--backend", "dynamixel", "--rig", rig_file, "--port", bus.port, "--seconds", "120",
+                 "--trace", "t.jsonl", cwd=tmp_path)
     try:
-        for _ in range(600):  # wait (bounded) until it runs: every servo under torque, the rig well off rest
+        for _ in range(1200):  # wait (bounded) until it runs: every servo under torque, the rig well off rest
             if all(torque(bus).values()) and away_from_rest_rad(bus) > 0.1:
                 break
+            assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
         else:
             raise AssertionError("the run never got going")
@@ -498,16 +641,71 @@ def test_ctrl_c_and_sigterm_leave_the_rig_safe(bus: EmulatedBus, tmp_path: Path,
         proc.kill()
     assert proc.returncode == code, err
     assert "Traceback" not in err, err
+    assert "dynamixel: eased to rest, torque off on 14 of 14\n" in err, err  # said on this exit path too
     assert_safe(bus)
 
 
-def test_port_emulated_runs_without_hardware(tmp_path: Path) -> None:
-    proc = amble("run", "--backend", "dynamixel", "--port", "emulated", "--seconds", "2", "--trace", "t.jsonl",
-                 cwd=tmp_path)
-    out, err = proc.communicate(timeout=120)
+def screen(output: str) -> list[str]:
+    """The lines a terminal shows for ``output``: a carriage return moves back to the line's start."""
+    lines, line, column = [], [], 0
+    for char in output:
+        if char == "\n":
+            lines.append("".join(line).rstrip())
+            line, column = [], 0
+        elif char == "\r":
+            column = 0
+        else:
+            line[column:column + 1] = [char]
+            column += 1
+    return lines + (["".join(line).rstrip()] if "".join(line).strip() else [])
+
+
+def test_port_emulated_on_a_terminal_keeps_log_lines_off_the_status_line(tmp_path: Path, rig_file: Path) -> None:
+    """stderr on a pseudo-terminal: the status line is drawn, and the end-of-run message logged while it is
+    on screen gets a line of its own (it used to be glued onto the status line)."""
+    controller, terminal = os.openpty()
+    try:
+        proc = amble("run", "--backend", "dynamixel", "--rig", rig_file, "--port", "emulated", "--seconds", "2",
+                     "--trace", "t.jsonl", cwd=tmp_path, stderr=terminal)
+        os.close(terminal)
+        chunks = []
+        while True:  # read as it comes, so the terminal's buffer never fills and stalls the run
+            if select.select([controller], [], [], 60.0)[0]:
+                try:
+                    chunk = os.read(controller, 65536)
+                except OSError:  # the run closed its end
+                    break
+                if not chunk:
+                    break
+                chunks.append(chunk)
+            elif proc.poll() is not None:
+                break
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        os.close(controller)
+    err = b"".join(chunks).decode()
     assert proc.returncode == 0, err
-    assert "emulated bus: torque off on 14 of 14 servos" in err, err
+    assert "ticks/s" in err, err  # the status line was drawn (with the bus's health)
+    shown = screen(err.replace("\r\n", "\n"))
+    assert "dynamixel: eased to rest, torque off on 14 of 14" in shown, shown
+    assert all(line.startswith("dynamixel: ") or line.lstrip()[:1].isdigit() for line in shown if line), shown
+    assert "dynamixel: 0 comm errors" not in err  # counts go to stdout, at the end
     bad = amble("run", "--backend", "dynamixel", "--port", "emulated", "--agents", "2", "--seconds", "1",
                 cwd=tmp_path)
     out, err = bad.communicate(timeout=120)
     assert bad.returncode == 2 and "one agent" in err and "Traceback" not in err, err
+
+
+def test_quiet_and_verbose_set_what_the_rig_logs(tmp_path: Path, rig_file: Path) -> None:
+    said = {}
+    for flag in ("--quiet", None, "--verbose"):
+        proc = amble("run", "--backend", "dynamixel", "--rig", rig_file, "--port", "emulated", "--seconds", "0.5",
+                     "--trace", "t.jsonl", *([flag] if flag else []), cwd=tmp_path)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        said[flag] = err
+    assert "torque off on 14 of 14" not in said["--quiet"] and "torque on" not in said["--quiet"]
+    assert "dynamixel: eased to rest, torque off on 14 of 14" in said[None]
+    assert "EEPROM" not in said[None]
+    assert "dynamixel: torso_yaw (ID 1): EEPROM Return Delay Time 250 -> 0" in said["--verbose"]  # factory 500 us
+    assert "dynamixel: eased to rest, torque off on 14 of 14" in said["--verbose"]

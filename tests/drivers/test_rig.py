@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -16,7 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers.dynamixel.backend import latency_timer_warning
-from drivers.dynamixel.rig import RigMap, load_rig, rad_to_ticks, ticks_to_rad
+from drivers.dynamixel.rig import Rig, RigMap, load_rig, rad_to_ticks, ticks_to_rad
 from runtime.base.errors import ConfigError
 from runtime.behaviour.resources import Resource
 from runtime.body.skeleton import load_body
@@ -34,6 +35,28 @@ def rig_variant(tmp_path: Path, edit: Callable[[dict[str, Any]], None], name: st
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return path
+
+
+BUSY_HOST_LATENCY_MS, BUSY_HOST_PATIENCE_S = 40, 5.0
+
+
+def busy_host(data: dict[str, Any]) -> None:
+    """A rig config edit for tests on the emulated bus: allow 40 ms of adapter latency per packet (shipped: 4),
+    and at start-up 5 s of asking again (shipped: 1 s).
+
+    The emulator is a thread of the test process; on a loaded machine its replies come tens of ms
+    late, and it has been seen silent for a second or more, where a real adapter's silence would be
+    a servo that went away. The packet timeout this gives (about 82 ms) stays under the 100 ms bus
+    watchdog. What the shipped figures cost and allow is measured in bench/bench_bus.py.
+    """
+    data["bus"]["latency_ms"] = BUSY_HOST_LATENCY_MS
+    data["faults"]["startup_patience_s"] = BUSY_HOST_PATIENCE_S
+
+
+def on_a_busy_host(rig: Rig) -> Rig:
+    """``rig`` with the allowances of ``busy_host``."""
+    return dataclasses.replace(rig, bus=dataclasses.replace(rig.bus, latency_ms=float(BUSY_HOST_LATENCY_MS)),
+                               faults=dataclasses.replace(rig.faults, startup_patience_s=BUSY_HOST_PATIENCE_S))
 
 
 def test_shipped_rig_loads() -> None:
