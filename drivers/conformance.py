@@ -8,8 +8,15 @@ twice, and the same seeded targets give the same settled positions. It raises
 ``ConformanceError`` naming the property, the joint and the numbers.
 
 A backend whose time moves by itself (``wall_clock = True``: servos) is paced at
-``dt_s`` of wall-clock time per tick; others are stepped with ``advance(dt_s)``.
+``dt_s`` of wall-clock time per tick, never less after a late one (like the runtime's loop,
+which skips missed ticks rather than bursting: writes in a burst move a body that rate-limits
+in wall-clock time less per tick); others are stepped with ``advance(dt_s)``.
 The check opens with one agent, since a rig is one body.
+
+Speed is judged on what is known, whatever the host's load: a position was sampled some
+time during the ``read`` that returned it, so a joint's movement is divided by the time from
+the start of the read that first returned its previous value to the end of this one. A
+slow or repeated (stale) read can only lengthen that span, never make a joint look fast.
 """
 
 from __future__ import annotations
@@ -95,39 +102,40 @@ class _Driver:
         self.wall_clock = backend.wall_clock
         self.lo, self.hi, self.vmax = limits(joints)
         self.last = np.zeros(len(joints))
-        self.last_s = 0.0
-        self.next_s = 0.0     # wall-clock pacing deadline
+        self.since_s = np.zeros(len(joints))  # per joint: start of the read that first returned ``last``
         self.virtual_s = 0.0  # time advanced, for backends that do not follow the wall clock
 
     def start(self) -> None:
+        before_s = self._now()
         measured = self.backend.read()
         self._check_state(measured.position_rad)
-        self.last, self.last_s = measured.position_rad[0].copy(), self._now()
-        self.next_s = time.monotonic()
+        self.last, self.since_s[:] = measured.position_rad[0].copy(), before_s
 
     def _now(self) -> float:
         return time.monotonic() if self.wall_clock else self.virtual_s
 
     def tick(self, target_rad: np.ndarray) -> np.ndarray:
         """Write, let dt_s pass, read; checks limits and velocity. Returns positions (n_joints,)."""
+        started_s = time.monotonic()
         self.backend.write(target_rad[None])
-        if self.wall_clock:
-            self.next_s += self.dt_s
-            time.sleep(max(self.next_s - time.monotonic(), 0.0))
+        if self.wall_clock:  # dt_s from write to write at the least: a late tick is not caught up in a burst
+            time.sleep(max(started_s + self.dt_s - time.monotonic(), 0.0))
         else:
             self.backend.advance(self.dt_s)
             self.virtual_s += self.dt_s
+        before_s = self._now()
         position = self.backend.read().position_rad
         self._check_state(position)
-        now = self._now()
-        elapsed = max(now - self.last_s, self.dt_s)
+        elapsed = np.maximum(self._now() - self.since_s, self.dt_s)  # (n_joints,) s: see the module docstring
         moved = np.abs(position[0] - self.last)
         bound = self.vmax * elapsed + self.tol
         j = _worst(moved - bound)
         if j is not None:
             raise ConformanceError(f"velocity limit: {self.joints[j].name} moved {moved[j]:.4f} rad in "
-                                   f"{elapsed:.4f} s, more than {self.vmax[j]:g} rad/s allows")
-        self.last, self.last_s = position[0].copy(), now
+                                   f"{elapsed[j]:.4f} s, more than {self.vmax[j]:g} rad/s allows")
+        changed = position[0] != self.last
+        self.since_s[changed] = before_s
+        self.last = position[0].copy()
         return position[0]
 
     def _check_state(self, position: np.ndarray) -> None:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from test_rig import on_a_busy_host
 
 from drivers.backend import JointState
-from runtime.body.joints import JointSpec
+from runtime.body.joints import JointSpec, limits
 from drivers.conformance import ConformanceError, check_backend
 from drivers.dynamixel.backend import DynamixelBackend
 from drivers.dynamixel.emulator import EmulatedBus, ServoSpec
@@ -101,6 +103,42 @@ class _Wanders(RecordBackend):
 def test_the_check_catches_a_broken_backend(broken: type, finding: str) -> None:
     with pytest.raises(ConformanceError, match=finding):
         check_backend(broken, JOINTS)
+
+
+class _LateReads(RecordBackend):
+    """A body that conforms, on a loaded host: it moves in wall-clock time at exactly its velocity
+    limit, and each read takes 30 ms, sampling the position at the read's start and end in turn."""
+
+    wall_clock = True
+    read_s = 0.03
+
+    def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None:
+        super().open(joints, n_agents, dt_s)
+        self.lo, self.hi, self.vmax = limits(joints)
+        self.target, self.at_s, self.reads = self._position.copy(), time.monotonic(), 0
+
+    def _now(self) -> np.ndarray:
+        step = self.vmax * (time.monotonic() - self.at_s)
+        return self._position + np.clip(self.target - self._position, -step, step)
+
+    def write(self, targets_rad: np.ndarray) -> None:
+        if not np.all(np.isfinite(targets_rad)):
+            raise ValueError("non-finite")
+        self._position, self.at_s = self._now(), time.monotonic()
+        self.target = np.clip(targets_rad, self.lo, self.hi)
+
+    def read(self) -> JointState:
+        self.reads += 1
+        late = self.reads % 2 == 0
+        time.sleep(self.read_s if late else 0.0)
+        position = self._now()
+        time.sleep(0.0 if late else self.read_s)
+        return JointState(position, np.zeros_like(position), {})
+
+
+def test_a_read_that_takes_long_is_not_taken_for_a_fast_joint() -> None:
+    """Timing each position by the reads' ends alone makes this body look 0.03 s x 10 rad/s too fast."""
+    check_backend(_LateReads, (JointSpec("a", -1.0, 1.0, 10.0), JointSpec("b", 0.0, 2.0, 8.0)))
 
 
 def test_the_check_asks_whether_the_closed_body_is_safe() -> None:
