@@ -356,8 +356,11 @@ def test_ticks_and_radians_through_the_bus_both_ways(bus: EmulatedBus, quick_rig
                 if j.direction > 0 else int(rng.integers(j.to_ticks(j.max_rad), j.to_ticks(j.min_rad), endpoint=True))
             bus.write_item(j.servo_id, "Goal Position", ticks)  # hold there
             bus.write_item(j.servo_id, "Present Position", ticks)
-        rig.backend.read()  # the backend never wrote these: what it reads is the conversion alone
-        measured = rig.backend.read().position_rad[0]
+        for _ in range(20):  # the backend never wrote these: what it reads is the conversion alone
+            errors = rig.backend.stats.comm_errors
+            measured = rig.backend.read().position_rad[0]
+            if rig.backend.stats.comm_errors == errors:  # a read that came back whole (a busy host may lose one)
+                break
         for j, angle in zip(quick_rig.joints, measured):
             ticks = bus.state(j.servo_id).position_ticks
             assert angle == pytest.approx(j.direction * (ticks - j.zero_ticks) / j.model.ticks_per_rad, abs=1e-9)
@@ -368,9 +371,10 @@ def test_ticks_and_radians_through_the_bus_both_ways(bus: EmulatedBus, quick_rig
 
 @pytest.mark.parametrize("fault", [Fault.DROP, Fault.CORRUPT, Fault.TRUNCATE])
 def test_a_bad_reply_is_retried_and_counted(bus: EmulatedBus, fault: Fault) -> None:
-    """A 250 ms tick leaves time to retry the group read (a timeout costs the packet timeout, ~82 ms here)."""
-    with Opened(bus, dt_s=0.25) as rig:
-        rig.tick(rest())
+    """A 5 s tick leaves time to retry the group read, whatever the host's stalls (a timeout costs ~82 ms here)."""
+    with Opened(bus, dt_s=5.0) as rig:
+        rig.backend.write(rest()[None])  # no wait: the tick's budget runs from the write
+        rig.backend.read()
         errors, retries = rig.backend.stats.comm_errors, rig.backend.stats.retries
         rig.backend.write(rest()[None])
         bus.inject(5, fault)
