@@ -5,9 +5,9 @@ the rig's joints (``drivers.dynamixel.rig``), clamps and rate-limits them and sy
 Position; ``read`` fast-sync-reads Present Position (sync read on firmware without fast
 sync read), retries failed reads within the tick, quarantines a servo that
 keeps failing and re-probes it, and polls Hardware Error Status at a low rate because
-the SDK's group reads drop the error byte (and Bus Watchdog with it: a watchdog that fired
-unnoticed would leave the servos refusing every goal). ``open`` configures every servo with torque
-off (EEPROM writes need it), sets the goal to where the servo is, then enables torque;
+the SDK's group reads drop the error byte, Bus Watchdog in the same read (one that fired
+unnoticed would leave the servos refusing every goal). ``open`` configures every servo with
+torque off (EEPROM writes need it), sets the goal to where the servo is, then enables torque;
 ``close`` eases to the rest pose within a bounded time, turns torque off and says what it did
 ("eased to rest, torque off on 14 of 14"); a start-up that fails says what state it left the
 servos in (torque never turned on: as they were).
@@ -335,7 +335,7 @@ class DynamixelBackend:
             return
         for fast in (True, False):
             self._fast = fast
-            if self._group_read() == 0:
+            if any(self._group_read() == 0 for _ in self._tries(1)):  # patiently: a stall is no old firmware
                 self.stats.read_mode = "fast sync read" if fast else "sync read"
                 if not fast:
                     _log.warning("fast sync read got no valid reply (firmware older than v45?); using sync read")

@@ -8,7 +8,8 @@ The tests pass on a loaded machine: they assert what must hold whatever the host
 (torque off at the end, goals inside the limits and the velocity limits, every servo
 answering again), never how many comm errors, retries or watchdog re-arms a run had; those
 depend on the host and are measured in bench/bench_bus.py. The rig allows 40 ms of reply
-latency (``test_rig.busy_host``), since the emulator is a thread of this busy process.
+latency and 3 s of start-up patience (``test_rig.busy_host``), since the emulator is a thread
+of this busy process.
 """
 
 from __future__ import annotations

@@ -37,12 +37,12 @@ def rig_variant(tmp_path: Path, edit: Callable[[dict[str, Any]], None], name: st
     return path
 
 
-BUSY_HOST_LATENCY_MS, BUSY_HOST_PATIENCE_S = 40, 5.0
+BUSY_HOST_LATENCY_MS, BUSY_HOST_PATIENCE_S = 40, 3.0
 
 
 def busy_host(data: dict[str, Any]) -> None:
     """A rig config edit for tests on the emulated bus: allow 40 ms of adapter latency per packet (shipped: 4),
-    and at start-up 5 s of asking again (shipped: 1 s).
+    and at start-up 3 s of asking again (shipped: 1 s).
 
     The emulator is a thread of the test process; on a loaded machine its replies come tens of ms
     late, and it has been seen silent for a second or more, where a real adapter's silence would be
