@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import os
 import signal
@@ -24,7 +25,7 @@ from drivers.backend import Reports  # noqa: E402
 from runtime.base import config  # noqa: E402
 from runtime.base.errors import AmbleError, AmbleWarning, InputError  # noqa: E402
 from runtime.check import KINDS  # noqa: E402
-from runtime.output.progress import ProgressLine  # noqa: E402
+from runtime.output.progress import LogHandler, ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
 BENCHMARKS = ("core", "walk", "bus", "sim")  # bench/bench_NAME.py
@@ -73,6 +74,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--view-agent", type=int, default=0, metavar="K", help="the agent for --bvh and --plot")
     run.add_argument("--configs", metavar="DIR", help="a folder of your own configs over the shipped ones: its "
                      "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
+    chatter = run.add_mutually_exclusive_group()
+    chatter.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors (a lost servo, "
+                         "a torque off that failed), not start-up and end-of-run messages")
+    chatter.add_argument("-v", "--verbose", action="store_true", help="also log debug messages")
 
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
     check.add_argument("configs", nargs="*", metavar="CONFIG", help="config files or folders (searched for YAML "
@@ -147,6 +152,7 @@ def _run(args: argparse.Namespace) -> int:
     from runtime.output.samples import JointRecorder
     from runtime.output.trace import TraceWriter
 
+    _log_to_stderr(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
     _check_run_options(args)
     available = available_memory_bytes()  # before the agents take their share
     options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud)) if v is not None}
