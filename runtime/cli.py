@@ -145,6 +145,16 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
 _PYTHON_SHOW_WARNING = warnings.showwarning
 
 
+def _log_to_stderr(level: int) -> None:
+    """Messages of the ``amble.*`` loggers (the bodies') to stderr, on lines of their own beside the progress."""
+    logger = logging.getLogger("amble")
+    for handler in [h for h in logger.handlers if isinstance(h, LogHandler)]:  # main() may run twice in a process
+        logger.removeHandler(handler)
+    logger.addHandler(LogHandler(sys.stderr))
+    logger.setLevel(level)
+    logger.propagate = False
+
+
 def _run(args: argparse.Namespace) -> int:
     """``amble run``. Everything the options decide is checked before the run's first tick, and no
     output file is touched until the body is open; an interrupted run writes what it has."""
