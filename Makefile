@@ -46,8 +46,8 @@ bench: $(BASE)
 # The README's pictures: the demo's key frames and timeline, a frame of its video at 10 s, the 10-minute walk.
 pictures: demo
 	cp out/keyframes.png out/timeline.png docs/
-	$(BIN)/python -c "import imageio.v3 as iio; fps = iio.immeta('out/sidewalk.mp4')['fps'];" \
-		"iio.imwrite('docs/sidewalk.png', iio.imread('out/sidewalk.mp4', index=int(10 * fps)))"
+	$(BIN)/python -c "import imageio.v3 as iio; fps = iio.immeta('out/sidewalk.mp4')['fps']; \
+	iio.imwrite('docs/sidewalk.png', iio.imread('out/sidewalk.mp4', index=int(10 * fps)))"
 	$(BIN)/python bench/bench_walk.py --png docs/walk_10min.png
 
 clean:
