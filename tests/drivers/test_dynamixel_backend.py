@@ -31,6 +31,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from helpers import screen
 from test_rig import busy_host, on_a_busy_host, rig_variant
 
 from runtime.body.joints import JointSpec
@@ -649,20 +650,6 @@ def test_ctrl_c_and_sigterm_leave_the_rig_safe(bus: EmulatedBus, tmp_path: Path,
     assert "dynamixel: eased to rest, torque off on 14 of 14\n" in err, err  # said on this exit path too
     assert_safe(bus)
 
-
-def screen(output: str) -> list[str]:
-    """The lines a terminal shows for ``output``: a carriage return moves back to the line's start."""
-    lines, line, column = [], [], 0
-    for char in output:
-        if char == "\n":
-            lines.append("".join(line).rstrip())
-            line, column = [], 0
-        elif char == "\r":
-            column = 0
-        else:
-            line[column:column + 1] = [char]
-            column += 1
-    return lines + (["".join(line).rstrip()] if "".join(line).strip() else [])
 
 
 def test_port_emulated_on_a_terminal_keeps_log_lines_off_the_status_line(tmp_path: Path, rig_file: Path) -> None:

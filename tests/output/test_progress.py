@@ -9,6 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
+from helpers import screen
+
 from runtime.output.progress import LogHandler, ProgressLine
 
 
@@ -16,20 +18,6 @@ class Terminal(io.StringIO):
     def isatty(self) -> bool:
         return True
 
-
-def screen(output: str) -> list[str]:
-    """The lines a terminal shows for ``output``: a carriage return moves back to the line's start."""
-    lines, line, column = [], [], 0
-    for char in output:
-        if char == "\n":
-            lines.append("".join(line).rstrip())
-            line, column = [], 0
-        elif char == "\r":
-            column = 0
-        else:
-            line[column:column + 1] = [char]
-            column += 1
-    return lines + (["".join(line).rstrip()] if "".join(line).strip() else [])
 
 
 @pytest.fixture
