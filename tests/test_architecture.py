@@ -18,9 +18,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 # Lowest first. "runtime" is the modules directly in runtime/: the loop, the builder, the CLI.
 LAYERS = ("runtime.base", "runtime.behaviour", "runtime.body", "runtime.output", "drivers", "drivers.dynamixel",
-          "sim", "runtime", "runtime.server")
+          "sim", "runtime")
 # The tick meets the body only through the Backend protocol: never a particular backend, never the CLI.
-LOOP_MAY_NOT = ("sim", "drivers.dynamixel", "drivers.registry", "runtime.cli", "runtime.builder", "runtime.server")
+LOOP_MAY_NOT = ("sim", "drivers.dynamixel", "drivers.registry", "runtime.cli", "runtime.builder", "runtime.check")
 HEAVY = ("pybullet", "dynamixel_sdk", "serial", "matplotlib")
 
 
