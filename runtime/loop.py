@@ -126,11 +126,28 @@ class Runtime:
         }
 
     # -- commands -----------------------------------------------------------------------------------
-    def plan(self, agent: int, action: str, duration_s: float | None = None, hand: Resource | None = None) -> Event:
-        """Queue a planned action now (the Python API for the planned queue); duration_s None: drawn from
-        the observed distribution. Raises AmbleError for an unknown action or agent or a duration that is
-        not a positive number of seconds."""
-        catalog = self.behaviour.catalog
+    def plan(self, agent: int, action: str, duration_s: float | None = None, hand: Resource | None = None,
+             target: str | None = None) -> Event:
+        """Queue a planned action now (the Python API for the planned queue) and trace it; duration_s None:
+        drawn from the observed distribution; target: the scene object a looking action looks at (None: the
+        first). Raises AmbleError for an unknown action, agent or object, or a duration that is not a positive
+        number of seconds."""
+        event = self._plan(agent, action, duration_s, hand, target)
+        if self.trace is not None:
+            self.trace.events([event])
+        return event
+
+    def cancel(self, agent: int, par_id: int) -> Event | None:
+        """Withdraw a PAR of ``agent`` that is still waiting and trace it; None when none such waits."""
+        self.agents.check_agent(agent)
+        event = self.execution.cancel(agent, par_id, self.t_s)
+        if event is not None and self.trace is not None:
+            self.trace.events([event])
+        return event
+
+    def _plan(self, agent: int, action: str, duration_s: float | None, hand: Resource | None,
+              target: str | None) -> Event:
+        catalog, sampler = self.behaviour.catalog, self.behaviour.sampler
         if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(duration_s, Real)
                                        or not 0 < duration_s < float("inf")):
             raise AmbleError(f"plan: duration_s must be a positive number of seconds (or None: drawn), "
@@ -139,10 +156,16 @@ class Runtime:
             raise AmbleError(f"unknown action {action!r}; valid: {', '.join(catalog.names)}")
         self.agents.check_agent(agent)
         index = catalog.index(action)
+        objects = sampler.environment if catalog.actions[index].looks else ()
+        if target is not None and target not in objects:
+            raise AmbleError(f"plan: {action} cannot look at {target!r}; "
+                             + (f"the scene's objects: {', '.join(objects)}" if objects else
+                                "it looks at nothing" if sampler.environment else "the scene has no objects"))
         if duration_s is None:
             duration_s = float(self.behaviour.distribution.durations(np.array([index]), self.rng)[0])
-        par = self.behaviour.sampler.make_par(agent, index, QueueName.PLANNED, duration_s, self.t_s,
-                                              bool(self.agents.dominant_right[agent]), 1.0, 0.0, hand=hand)
+        par = sampler.make_par(agent, index, QueueName.PLANNED, duration_s, self.t_s,
+                               bool(self.agents.dominant_right[agent]), 1.0, 0.0,
+                               target=objects.index(target) if target is not None else 0, hand=hand)
         return self.execution.submit(par)
 
     def steer(self, agents: int | Sequence[int] | slice = slice(None), speed_m_s: float | np.ndarray | None = None,
@@ -199,7 +222,7 @@ class Runtime:
             events.append(self.execution.submit(par))
         while self._script and self._script[0].at_s <= t_s:
             p = self._script.pop(0)
-            events.append(self.plan(p.agent, self.behaviour.catalog.names[p.action], p.duration_s, p.hand))
+            events.append(self._plan(p.agent, self.behaviour.catalog.names[p.action], p.duration_s, p.hand, None))
         new = self.execution.step(t_s)
         for e in new:
             if e.kind is EventKind.STARTED:
@@ -241,20 +264,23 @@ class Runtime:
             self.trace.faults(t_s, faults)
 
     def run(self, seconds: float, realtime: bool | None = None,
-            on_tick: Callable[[Runtime], None] | None = None) -> Stats:
-        """Run for ``seconds`` of runtime time; writes the trace summary at the end.
+            on_tick: Callable[[Runtime], None] | None = None, stop: Callable[[], bool] | None = None) -> Stats:
+        """Run for ``seconds`` of runtime time (``math.inf``: until ``stop``), or until ``stop()`` is true
+        after a tick; writes the trace summary at the end.
 
         realtime: follow the wall clock; by default when the backend's time moves by itself (hardware).
-        Raises AmbleError when seconds is not a number >= 0.
+        Raises AmbleError when seconds is not a number >= 0, or is infinite without a ``stop``.
         """
-        if isinstance(seconds, bool) or not isinstance(seconds, Real) or not 0 <= seconds < float("inf"):
-            raise AmbleError(f"run: seconds must be a number of 0 or more, got {seconds!r}")
+        if isinstance(seconds, bool) or not isinstance(seconds, Real) or not 0 <= seconds <= float("inf") \
+                or (seconds == float("inf") and stop is None):
+            raise AmbleError(f"run: seconds must be a number of 0 or more (infinite only with a stop), "
+                             f"got {seconds!r}")
         if realtime is None:
             realtime = self.backend is not None and self.backend.wall_clock
-        n_ticks = int(round(seconds / self.period_s))
+        n_ticks = round(seconds / self.period_s) if seconds < float("inf") else seconds
         start = last_flush = time.monotonic()
         done = 0
-        while done < n_ticks:
+        while done < n_ticks and not (stop is not None and stop()):
             steps = 1
             if realtime:
                 due = start + (done + 1) * self.period_s
@@ -263,7 +289,7 @@ class Runtime:
                     time.sleep(due - now)
                 elif now - due >= self.period_s:
                     self.stats.overruns += 1
-                    steps = min(1 + int((now - due) / self.period_s), n_ticks - done)
+                    steps = int(min(1 + int((now - due) / self.period_s), n_ticks - done))
             self.tick(steps)
             done += steps
             if on_tick is not None:

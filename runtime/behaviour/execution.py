@@ -48,6 +48,16 @@ class ActionExecution:
         self._dirty.add(par.agent)
         return Event(t_s, EventKind.FINISHED, par)
 
+    def cancel(self, agent: int, par_id: int, t_s: float) -> Event | None:
+        """Withdraw a PAR of ``agent`` that is still waiting; None when no such PAR waits (it started, ended
+        or never was). Its deadline stays in the heap and is skipped when it comes, as for one that started."""
+        par = next((p for p in self.pending[agent] if p.id == par_id), None)
+        if par is None:
+            return None
+        self.pending[agent].remove(par)
+        self._dirty.add(agent)  # what it reserved may now start
+        return Event(t_s, EventKind.CANCELLED, par)
+
     def disable(self, agent: int, resources: Resource) -> None:
         """Stop granting ``resources`` to ``agent`` (a lost joint); running actions keep theirs."""
         self.disabled[agent] |= int(resources)

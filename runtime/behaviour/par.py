@@ -25,6 +25,7 @@ class EventKind(enum.Enum):
     STARTED = "started"
     FINISHED = "finished"
     GAVE_UP = "gave_up"
+    CANCELLED = "cancelled"  # a planned PAR withdrawn while it waited (amble serve)
 
 
 @dataclass(slots=True, eq=False)

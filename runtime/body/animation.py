@@ -170,6 +170,11 @@ class BodyAnimation:
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
 
+    def set_curves(self, curves: np.ndarray) -> None:
+        """New style curves (n_styles, 11, 5) for every style, from the next tick (the style tuner)."""
+        self.styles = Styles(self.styles.gait, self.styles.posture, curves)
+        self._emotions[:] = np.nan  # reblend
+
     def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
               turn_rad_s: float | np.ndarray | None) -> None:
         self.walk.steer(agents, speed_m_s, turn_rad_s)

@@ -24,6 +24,7 @@ STYLE_DOFS = ("elbow_pitch", "shoulder_pitch", "shoulder_roll", "clavicle_roll",
               "upper_spine_roll", "upper_spine_pitch", "upper_spine_yaw",
               "lower_spine_roll", "lower_spine_pitch", "lower_spine_yaw")
 CURVE = ("A", "a", "b", "p", "B")
+CURVE_RANGES = {"A": (-2.0, 2.0), "a": (-20.0, 20.0), "b": (-7.0, 7.0), "p": (0.1, 9.0), "B": (-2.0, 2.0)}
 ARM_DOFS = STYLE_DOFS[:5]  # left and right, phase-shifted by pi
 
 
@@ -79,8 +80,7 @@ def load_style(name_or_path: str | Path) -> Styles:
     for dof in STYLE_DOFS:
         node = dofs[dof]
         node.mapping(allowed=CURVE)
-        rows.append([node["A"].number(-2, 2), node["a"].number(-20, 20), node["b"].number(-7, 7),
-                     node["p"].number(0.1, 9), node["B"].number(-2, 2)])
+        rows.append([node[k].number(*CURVE_RANGES[k]) for k in CURVE])
     return Styles(np.array([gait]), np.array([posture]), np.array([rows]))
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -37,6 +37,7 @@ class TraceWriter:
         except OSError as exc:
             raise self._cannot(exc) from None
         self._names = action_names
+        self.listeners: list[Callable[[dict[str, Any]], None]] = []  # called with every line after the header
         self._write({"format": FORMAT, **header})
         self.flush()
 
@@ -49,6 +50,8 @@ class TraceWriter:
             self._file.write(json.dumps(obj, separators=(",", ":")) + "\n")
         except OSError as exc:
             raise self._cannot(exc) from None
+        for listener in self.listeners:
+            listener(obj)
 
     def events(self, events: Iterable[Event]) -> None:
         for e in events:
