@@ -41,44 +41,34 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run agents on a body and write a trace")
-    run.add_argument("--agent", default="neutral", metavar="PRESET",
-                     help="agent preset name or YAML path; a comma list is cycled over the agents "
-                     f"(shipped: {', '.join(config.shipped('agents'))})")
-    run.add_argument("--agents", type=int, default=1, metavar="N", help="number of agents (default 1)")
+    _add_body_options(run)
     run.add_argument("--seconds", type=float, default=30.0, metavar="S", help="runtime seconds (default 30)")
-    run.add_argument("--seed", type=int, default=0, metavar="K", help="random seed (default 0)")
-    run.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="tick rate (default 30)")
     run.add_argument("--realtime", action="store_true", help="follow the wall clock (default: as fast as possible)")
-    run.add_argument("--backend", metavar="NAME", help="body to drive: record, sim, dynamixel (default record; "
-                     "sim when --scene, --render or --gui is given)")
-    run.add_argument("--scene", metavar="NAME", help="world for --backend sim, shipped name or YAML path "
-                     f"(default plain; shipped: {', '.join(config.shipped('scenes'))})")
     run.add_argument("--render", metavar="PATH", help="also write a video of the sim (.mp4, or .gif without ffmpeg)")
     run.add_argument("--render-size", metavar="WxH", help="video size in pixels (default: the scene camera's)")
     run.add_argument("--gui", action="store_true", help="show the sim in a pybullet window with emotion sliders "
                      "for --view-agent (needs a display; follows the wall clock)")
-    run.add_argument("--rig", metavar="NAME", help="servo rig for --backend dynamixel, shipped name or YAML path "
-                     f"(default upper_body_xl430; shipped: {', '.join(config.shipped('rigs'))})")
-    run.add_argument("--port", metavar="P", help="servo bus serial port, or 'emulated' for an in-process emulated "
-                     "bus (default: the rig's)")
-    run.add_argument("--baud", type=int, metavar="BPS", help="servo bus baud rate (default: the rig's)")
-    run.add_argument("--observations", default="default", metavar="NAME",
-                     help="observed distribution, shipped name or YAML path (default: default)")
-    run.add_argument("--script", metavar="PATH", help="planned actions (YAML) for the planned queue")
-    run.add_argument("--identical", action="store_true",
-                     help="give every agent the population base rates (no between-subject dispersion)")
-    run.add_argument("--trace", default="out/trace.jsonl", metavar="PATH", help="trace file (JSON Lines)")
     run.add_argument("--joints", metavar="PATH.npz", help="also write joint samples")
     run.add_argument("--bvh", metavar="PATH.bvh", help="also write one agent's motion as BVH")
     run.add_argument("--plot", metavar="PATH.png", help="also draw one agent's stick-figure key frames")
     run.add_argument("--view-agent", type=int, default=0, metavar="K", help="the agent for --bvh and --plot")
-    run.add_argument("--configs", metavar="DIR", help="a folder of your own configs over the shipped ones: its "
-                     "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
-    chatter = run.add_mutually_exclusive_group()
-    chatter.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors (a lost servo, "
-                         "a torque off that failed), not start-up and end-of-run messages")
-    chatter.add_argument("-v", "--verbose", action="store_true", help="also log debug messages")
 
+    serve = sub.add_parser("serve", help="run agents live, in real time until stopped, with a web panel and an API")
+    _add_body_options(serve)
+    serve.add_argument("--seconds", type=float, default=math.inf, metavar="S",
+                       help="stop after S runtime seconds (default: run until Ctrl-C, SIGTERM or the stop button)")
+    serve.add_argument("--host", default="127.0.0.1", metavar="ADDR", help="address the panel and the API listen "
+                       "on (default 127.0.0.1, this machine only; any other needs a token)")
+    serve.add_argument("--http-port", type=int, default=8000, metavar="P", help="the API's port (default 8000; 0: "
+                       "any free one)")
+    serve.add_argument("--panel-port", type=int, default=8080, metavar="P", help="the web panel's port (default "
+                       "8080; 0: any free one)")
+    serve.add_argument("--token", metavar="TOKEN", help="require this token of every API request and panel user "
+                       "(default: none on 127.0.0.1; generated and printed for any other --host)")
+    serve.add_argument("--styles-dir", default="out/styles", metavar="DIR", help="where the style tuner saves "
+                       "styles (default out/styles)")
+    serve.add_argument("--no-panel", action="store_true", help="serve the API only")
+    serve.set_defaults(render=None, render_size=None, gui=False, joints=None, bvh=None, plot=None, view_agent=0)
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
     check.add_argument("configs", nargs="*", metavar="CONFIG", help="config files or folders (searched for YAML "
                        "files, hidden folders and virtualenvs skipped)")
@@ -110,12 +100,43 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _add_body_options(p: argparse.ArgumentParser) -> None:
+    """The options ``run`` and ``serve`` share: the agents, the body, the behaviour model, the trace."""
+    p.add_argument("--agent", default="neutral", metavar="PRESET",
+                   help="agent preset name or YAML path; a comma list is cycled over the agents "
+                   f"(shipped: {', '.join(config.shipped('agents'))})")
+    p.add_argument("--agents", type=int, default=1, metavar="N", help="number of agents (default 1)")
+    p.add_argument("--seed", type=int, default=0, metavar="K", help="random seed (default 0)")
+    p.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="tick rate (default 30)")
+    p.add_argument("--backend", metavar="NAME", help="body to drive: record, sim, dynamixel (default record; "
+                   "sim when --scene, --render or --gui is given)")
+    p.add_argument("--scene", metavar="NAME", help="world for --backend sim, shipped name or YAML path "
+                   f"(default plain; shipped: {', '.join(config.shipped('scenes'))})")
+    p.add_argument("--rig", metavar="NAME", help="servo rig for --backend dynamixel, shipped name or YAML path "
+                   f"(default upper_body_xl430; shipped: {', '.join(config.shipped('rigs'))})")
+    p.add_argument("--port", metavar="P", help="servo bus serial port, or 'emulated' for an in-process emulated "
+                   "bus (default: the rig's)")
+    p.add_argument("--baud", type=int, metavar="BPS", help="servo bus baud rate (default: the rig's)")
+    p.add_argument("--observations", default="default", metavar="NAME",
+                   help="observed distribution, shipped name or YAML path (default: default)")
+    p.add_argument("--script", metavar="PATH", help="planned actions (YAML) for the planned queue")
+    p.add_argument("--identical", action="store_true",
+                   help="give every agent the population base rates (no between-subject dispersion)")
+    p.add_argument("--trace", default="out/trace.jsonl", metavar="PATH", help="trace file (JSON Lines)")
+    p.add_argument("--configs", metavar="DIR", help="a folder of your own configs over the shipped ones: its "
+                   "actions.yaml, styles/happy.yaml, agents/mine.yaml, ... replace or add to them")
+    chatter = p.add_mutually_exclusive_group()
+    chatter.add_argument("-q", "--quiet", action="store_true", help="log only warnings and errors (a lost servo, "
+                         "a torque off that failed), not start-up and end-of-run messages")
+    chatter.add_argument("-v", "--verbose", action="store_true", help="also log debug messages")
+
+
 def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = _show_warning
     warnings.simplefilter("always", AmbleWarning)
     try:
         args = _parser().parse_args(argv)
-        return {"run": _run, "check": _check, "fit": _fit, "report": _report,
+        return {"run": _run, "serve": _serve, "check": _check, "fit": _fit, "report": _report,
                 "bus": bus_cli.run_bus, "bench": _bench}[args.command](args)
     except AmbleError as exc:
         print(f"amble: error: {exc}", file=sys.stderr)
@@ -233,14 +254,107 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _serve(args: argparse.Namespace) -> int:
+    """``amble serve``: the runtime in real time until stopped, commanded through a web panel and an API.
+
+    The servers bind before the body opens (a taken port is refused with nothing touched) and are run
+    from threads of their own; the loop, on the main thread, applies their commands between ticks. The
+    first Ctrl-C or SIGTERM (or the stop button, or POST /api/stop) ends the run after its tick, as
+    ``amble run`` ends: summary written, the body eased to rest, torque off; a second one does not wait."""
+    from runtime.builder import build
+    from runtime.output.trace import TraceWriter
+    from runtime.serve.api import ApiServer, app
+    from runtime.serve.control import Control
+    from runtime.serve.security import check_exposure
+
+    _log_to_stderr(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
+    _check_run_options(args)
+    token = check_exposure(args.host, args.token, (("--http-port", args.http_port),
+                                                   ("--panel-port", args.panel_port)))
+    options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud)) if v is not None}
+    rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
+               observations=args.observations, script=args.script, individual=not args.identical,
+               configs=args.configs, **options)
+    backend, agents = rt.backend, rt.agents
+    status = backend.status if isinstance(backend, Reports) else None
+    control = Control(rt, args.backend, status, Path(args.styles_dir))
+    servers: list[object] = []
+    signalled: list[int] = []
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum: int, frame: object) -> None:
+        if signalled:  # the second: do not wait for the tick
+            raise KeyboardInterrupt if signum == signal.SIGINT else SystemExit(128 + signum)
+        signalled.append(signum)
+        control.stop()
+
+    progress = None
+    try:
+        api = ApiServer(app(control, token), args.host, args.http_port)
+        servers.append(api)
+        api_port = api.start()
+        panel = None
+        if not args.no_panel:
+            from runtime.serve.panel import Panel
+            panel = Panel(control, rt, args.host, args.panel_port, token)
+            servers.append(panel)
+            panel_port = panel.start()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, on_signal)
+        rt.open()  # only now, with the servers listening and the body open, is the trace replaced
+        rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
+        control.watch(rt.trace)
+        shown = "localhost" if args.host == "127.0.0.1" else args.host
+        if panel is not None:
+            print(f"panel: http://{shown}:{panel_port}/", flush=True)
+        print(f"api: http://{shown}:{api_port}/api/state (documented at http://{shown}:{api_port}/docs)", flush=True)
+        if token is not None and args.token is None:
+            print(f"token: {token} (every API request and panel user needs it)", flush=True)
+        print("Ctrl-C stops; the stop button and POST /api/stop too", flush=True)
+        progress = _Progress(args.seconds, status)
+        ticks: list[Callable[[object], None]] = [control.drain, progress]  # type: ignore[list-item]
+        if panel is not None:
+            ticks.insert(1, panel.update)  # type: ignore[arg-type]
+        rt.run(args.seconds, realtime=True, on_tick=lambda r: [f(r) for f in ticks], stop=control.stopping.is_set)
+    except KeyboardInterrupt:
+        signalled[:] = [signal.SIGINT]
+    except SystemExit as exc:
+        signalled[:] = [int(exc.code or 1) - 128]
+    finally:
+        for signum in (signal.SIGINT, signal.SIGTERM):  # closing the body safely is not to be cut short
+            signal.signal(signum, lambda *_: print("amble: easing the body to rest, then stopping",
+                                                   file=sys.stderr))
+        control.close()
+        try:
+            rt.close()  # the body first: eased to rest, torque off
+        finally:
+            for server in reversed(servers):
+                server.stop()  # type: ignore[attr-defined]
+            if progress is not None:
+                progress.done()
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+    stats = rt.stats
+    print(f"ran {agents.n} agent(s) for {rt.t_s:.1f} s at {args.rate:g} Hz: {stats.ticks} ticks, "
+          f"{stats.overruns} overruns")
+    if status is not None:
+        print(f"{args.backend}: {status()}")
+    print(f"trace: {args.trace}")
+    if signalled:
+        print(f"amble: interrupted at {rt.t_s:.1f} s: wrote {args.trace}", file=sys.stderr)
+        return 128 + signalled[0]
+    return 0
+
+
 def _check_run_options(args: argparse.Namespace) -> None:
     """Refuse what the command line alone shows to be wrong, before anything is built or opened."""
     from runtime.output.files import check_writable
 
     for name, value in (("--seconds", args.seconds), ("--rate", args.rate)):
-        if not 0 < value < float("inf"):
+        if not 0 < value < float("inf") and not (name == "--seconds" and value == math.inf and
+                                                 args.command == "serve"):
             raise InputError(f"{name} must be a positive number, got {value:g}")
-    if round(args.seconds * args.rate) < 1:
+    if args.seconds * args.rate < 0.5:  # rounds to no tick
         raise InputError(f"--seconds {args.seconds:g} at --rate {args.rate:g} makes no tick: a run needs at least "
                          f"one tick; give --seconds {1 / args.rate:.4g} or more (one tick at {args.rate:g} Hz), "
                          f"or --rate {1 / args.seconds:.4g} or more")
@@ -360,7 +474,8 @@ class _Progress:
     def __call__(self, rt: object) -> None:
         if self.line.due():
             t_s = rt.t_s  # type: ignore[attr-defined]
-            text = f"  {t_s:8.1f} / {self.seconds:g} s  ({self.line.speed(t_s):.1f}x real time)"
+            of = f" / {self.seconds:g}" if self.seconds < math.inf else ""
+            text = f"  {t_s:8.1f}{of} s  ({self.line.speed(t_s):.1f}x real time)"
             if self.status is not None:  # a body with a bus: tick rate, overruns, comm errors, lost joints
                 stats = rt.stats  # type: ignore[attr-defined]
                 text += f"  {self.line.speed(stats.ticks):.0f} ticks/s, {stats.overruns} overruns, {self.status()}"

@@ -16,11 +16,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-# Lowest first. "runtime" is the modules directly in runtime/: the loop, the builder, the CLI.
+# Lowest first. "runtime" is the modules directly in runtime/ (the loop, the builder, check) but the CLI, which
+# stands on everything, amble serve's server included.
 LAYERS = ("runtime.base", "runtime.behaviour", "runtime.body", "runtime.output", "drivers", "drivers.dynamixel",
-          "sim", "runtime")
-# The tick meets the body only through the Backend protocol: never a particular backend, never the CLI.
-LOOP_MAY_NOT = ("sim", "drivers.dynamixel", "drivers.registry", "runtime.cli", "runtime.builder", "runtime.check")
+          "sim", "runtime", "runtime.serve", "runtime.cli")
+# The tick meets the body only through the Backend protocol: never a particular backend, never the CLI or a server.
+LOOP_MAY_NOT = ("sim", "drivers.dynamixel", "drivers.registry", "runtime.cli", "runtime.builder", "runtime.check",
+                "runtime.serve")
 HEAVY = ("pybullet", "dynamixel_sdk", "serial", "matplotlib")
 
 
@@ -40,7 +42,7 @@ def package_of(module: str) -> str:
     """The layer a module belongs to: the longest LAYERS entry that is the module or its package."""
     is_package = MODULES.get(module, Path()).name == "__init__.py"
     own = module if is_package else module.rpartition(".")[0] or module
-    return max((p for p in LAYERS if own == p or own.startswith(p + ".")), key=len, default=own)
+    return max((p for p in LAYERS if module == p or own == p or own.startswith(p + ".")), key=len, default=own)
 
 
 def imports(module: str) -> list[tuple[int, str]]:

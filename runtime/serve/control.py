@@ -32,6 +32,7 @@ from runtime.behaviour.resources import labels
 from runtime.behaviour.script import HANDS
 from runtime.body.style import CURVE, CURVE_RANGES, GAIT, POSTURE, STYLE_DOFS
 from runtime.loop import Runtime
+from runtime.output.trace import TraceWriter
 
 SETTABLE = EMOTIONS + PHYSIOLOGY  # agent parameters a client may set; the role sets speaking / listening
 Loc = tuple[str | int, ...]
@@ -60,18 +61,23 @@ def _unit(loc: Loc, value: object) -> float:
 
 
 class Subscription:
-    """One reader's trace lines, newest ``maxlen`` kept; ``get`` blocks up to ``timeout_s``."""
+    """One reader's trace lines, newest ``maxlen`` kept; ``get`` blocks up to ``timeout_s``. ``wake`` (optional)
+    is called on the loop's thread when a line arrives for a reader that had none waiting."""
 
-    def __init__(self, control: Control, maxlen: int) -> None:
+    def __init__(self, control: Control, maxlen: int, wake: Callable[[], None] | None) -> None:
         self._control, self._lines = control, collections.deque(maxlen=maxlen)
         self._ready = threading.Condition()
+        self._wake = wake
         self.dropped = 0
 
     def put(self, line: dict[str, Any]) -> None:
         with self._ready:
+            first = not self._lines
             self.dropped += len(self._lines) == self._lines.maxlen
             self._lines.append(line)
             self._ready.notify()
+        if first and self._wake is not None:
+            self._wake()
 
     def get(self, timeout_s: float) -> list[dict[str, Any]]:
         """Every line waiting (none after ``timeout_s``)."""
@@ -106,7 +112,7 @@ class Control:
         self.n_agents = rt.agents.n
         self._styles = getattr(rt.animation, "styles", None)  # None: a runtime without a walk (no styles)
         if rt.trace is not None:
-            rt.trace.listeners.append(self._publish)
+            self.watch(rt.trace)
 
     # -- the loop's side -----------------------------------------------------------------------------
     def drain(self, rt: Runtime | None = None) -> None:
@@ -128,6 +134,10 @@ class Control:
             if future.set_running_or_notify_cancel():
                 future.set_exception(Stopped("the runtime has stopped"))
 
+    def watch(self, trace: TraceWriter) -> None:
+        """Hand every line ``trace`` writes to the subscribers."""
+        trace.listeners.append(self._publish)
+
     def _publish(self, line: dict[str, Any]) -> None:
         with self._lock:
             for subscriber in self._subscribers:
@@ -148,8 +158,8 @@ class Control:
                               "it was not applied") from None
             return future.result()  # the loop took it just now: wait for it to finish
 
-    def subscribe(self, maxlen: int = 2000) -> Subscription:
-        subscription = Subscription(self, maxlen)
+    def subscribe(self, maxlen: int = 2000, wake: Callable[[], None] | None = None) -> Subscription:
+        subscription = Subscription(self, maxlen, wake)
         with self._lock:
             self._subscribers.append(subscription)
         return subscription
