@@ -156,11 +156,17 @@ class ApiServer:
     """uvicorn serving ``api`` from a thread of its own (the main thread runs the loop and takes signals)."""
 
     def __init__(self, api: FastAPI, host: str, port: int) -> None:
-        self._server = uvicorn.Server(uvicorn.Config(api, host=host, port=port, log_level="warning",
+        self._server = uvicorn.Server(uvicorn.Config(api, host=host, port=port, log_level="critical",
                                                      ws="websockets-sansio", lifespan="off"))
         self._server.install_signal_handlers = lambda: None  # type: ignore[method-assign]
-        self._thread = threading.Thread(target=self._server.run, name="amble-api", daemon=True)
+        self._thread = threading.Thread(target=self._serve, name="amble-api", daemon=True)
         self.host = host
+
+    def _serve(self) -> None:
+        try:
+            self._server.run()
+        except SystemExit:  # uvicorn's way of saying it could not bind; start() reports it
+            pass
 
     def start(self, timeout_s: float = 10.0) -> int:
         """Start serving; returns the port. InputError when the address cannot be bound."""
