@@ -67,6 +67,7 @@ class Runtime:
         self.recorder: JointRecorder | None = None
         self.stats = Stats()
         self.targets_rad = np.zeros((agents.n, len(animation.joints)))  # (n_agents, n_joints) the last tick's
+        self.measured_rad: np.ndarray | None = None  # the body's joints as it last read them (its own joints)
         self._lost = Resource(0)  # resources of body joints that are quarantined or faulted
         self._script = list(script)
         self._k = 0
@@ -240,7 +241,7 @@ class Runtime:
                 self._world.set_root(*self.animation.root())
             self.backend.write(targets_rad)
             self.backend.advance(dt_s)
-            measured_rad = self.backend.read().position_rad
+            measured_rad = self.measured_rad = self.backend.read().position_rad
             if self._losable is not None:
                 self._body_faults(self._losable, t_s)
         if self.recorder is not None:

@@ -15,7 +15,7 @@ from pathlib import Path
 import httpx
 import pytest  # noqa: F401
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 _START_S = 120.0  # generous: a busy machine imports pybullet and FastAPI slowly; not a timing assertion
 
 

@@ -515,6 +515,11 @@ class DynamixelBackend:
         return JointState(self._position_rad[None].copy(), self._velocity_rad_s[None].copy(),
                           {self.rig.joints[i].name: why for i, why in sorted(self._lost.items())})
 
+    @property
+    def goal_rad(self) -> np.ndarray:
+        """The goals last sent, per rig joint (rad): what the servos are asked to reach."""
+        return self._goal_rad.copy()
+
     def lost_resources(self) -> Resource:
         """Body resources served by joints that are quarantined or faulted now (to stop granting them)."""
         return self.rig.resources({self.rig.joints[i].name for i in self._lost})
