@@ -49,7 +49,7 @@ MAX_BODIES = 16       # agents drawn in the 3D view
 TIMELINE_S = 30.0     # the plan tab's timeline
 _FRAME_S = 1 / 20     # 3D view refresh
 _PANEL_S = 0.25       # controls, bars and tables refresh
-_CAMERA_OFFSET_M = np.array([-3.5, -3.0, 1.4])  # from the agent followed
+_CAMERA_OFFSET_M = np.array([3.0, -3.5, 1.4])  # from the agent followed: ahead and to its right
 _TOUCHED_S = 1.5      # a control the user moved is not overwritten for this long
 _RESOURCES = [r for r in SINGLE if r is not Resource.LEGS]
 _log = logging.getLogger("amble.panel")
@@ -237,7 +237,8 @@ class Panel:
                     f"/bodies/{joint}_{s}", mesh.vertices.astype(np.float32), mesh.faces.astype(np.uint32),
                     batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (self.n_bodies, 1)),
                     batched_positions=np.zeros((self.n_bodies, 3)),
-                    batched_colors=(np.array(rgba[:3]) * 255).astype(np.uint8), lod="off")))
+                    batched_colors=(np.array(rgba[:3]) * 255).astype(np.uint8), lod="off",
+                    receive_shadow=False)))  # self-shadowing stripes the low-poly shapes
         self._names = [scene.add_label(f"/names/{k}", f"{k} {self.rt.agents.presets[k]}")
                        for k in range(self.n_bodies)]
 
