@@ -291,11 +291,11 @@ class Control:
     def save_style(self, name: str, as_name: str) -> Path:
         """Write style ``name`` as it now is to ``styles_dir/as_name.yaml``, a file ``amble check`` accepts."""
         index = self._style_index(name)
-        if self.styles_dir is None:
-            raise Invalid(("name",), "this server saves no styles: start amble serve with --styles-dir DIR")
         if not isinstance(as_name, str) or not as_name.replace("_", "").replace("-", "").isalnum() \
                 or len(as_name) > 64:
             raise Invalid(("as",), f"a style name is letters, digits, - and _ (at most 64), got {as_name!r}")
+        if self.styles_dir is None:
+            raise Invalid(("as",), "this server saves no styles: start amble serve with --styles-dir DIR")
         styles = self._call(self._styles_now)
         doc = {"gait": dict(zip(GAIT, styles.gait[index].round(6).tolist())),
                "posture": dict(zip(POSTURE, styles.posture[index].round(6).tolist())),
