@@ -27,7 +27,7 @@ from drivers import registry
 from drivers.backend import Backend
 from runtime.base import config
 from runtime.base.errors import AmbleWarning, InputError
-from runtime.behaviour.agent import AgentModel, load_physiology, load_preset
+from runtime.behaviour.agent import STYLES, AgentModel, load_physiology, load_preset
 from runtime.behaviour.catalog import load_catalog
 from runtime.behaviour.distribution import load_distribution
 from runtime.behaviour.model import Behaviour
@@ -126,8 +126,12 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
         if animate:
             skeleton = load_body()
             start_m, heading_rad = world.placement(n) if world is not None else (None, None)
-            animation = BodyAnimation(skeleton, load_styles(), load_motions(catalog, skeleton), catalog, agents, rng,
-                                      objects=objects, start_m=start_m, heading_rad=heading_rad, walk=load_walk())
+            presets = [loaded[i % len(loaded)] for i in range(n)]
+            styles = load_styles(tuple(name for p in loaded for name in p.styles.values()))
+            columns = np.array([[styles.names.index(p.styles.get(style, style)) for style in STYLES] for p in presets])
+            animation = BodyAnimation(skeleton, styles, load_motions(catalog, skeleton), catalog, agents, rng,
+                                      objects=objects, start_m=start_m, heading_rad=heading_rad, walk=load_walk(),
+                                      style_columns=columns)
         body: Backend | None = None
         if isinstance(backend, str):
             if backend == "sim":

@@ -46,6 +46,30 @@ def test_an_overlay_adds_a_preset_and_replaces_a_style(tmp_path: Path) -> None:
     assert rt.animation.styles.gait[1, GAIT.index("cadence_hz")] == 2.5  # STYLES order: neutral, happy, ...
 
 
+def test_a_preset_may_name_a_style_of_its_own_for_an_emotion(tmp_path: Path) -> None:
+    # A style saved by the style tuner, named by a preset for its sadness: only sad agents of that preset use it.
+    style = yaml.safe_load((ROOT / "configs" / "styles" / "sad.yaml").read_text())
+    style["gait"]["cadence_hz"] = 2.2
+    (tmp_path / "styles").mkdir()
+    (tmp_path / "styles" / "sad_brisk.yaml").write_text(yaml.safe_dump(style))
+    (tmp_path / "agents").mkdir()
+    (tmp_path / "agents" / "brisk.yaml").write_text("emotions: {sad: 1.0}\nstyles: {sad: sad_brisk}\n")
+    (tmp_path / "agents" / "plain_sad.yaml").write_text("emotions: {sad: 1.0}\n")
+    rt = runtime.build("brisk,plain_sad", seed=1, backend=None, configs=tmp_path)
+    assert rt.animation.styles.names == ("neutral", "happy", "sad", "angry", "worried", "sad_brisk")
+    before = rt.animation.walk.phase.copy()
+    rt.tick()
+    cadence = (rt.animation.walk.phase - before) / rt.period_s
+    sad = yaml.safe_load((ROOT / "configs" / "styles" / "sad.yaml").read_text())["gait"]["cadence_hz"]
+    np.testing.assert_allclose(cadence, [2.2, sad], rtol=1e-4)
+    (tmp_path / "agents" / "typo.yaml").write_text("styles: {sad: sad_brsk}\n")
+    with pytest.raises(ConfigError, match="sad_brsk.*sad_brisk"):
+        runtime.build("typo", backend=None, configs=tmp_path)
+    (tmp_path / "agents" / "typo.yaml").write_text("styles: {glum: sad_brisk}\n")
+    with pytest.raises(ConfigError, match="glum"):
+        runtime.build("typo", backend=None, configs=tmp_path)
+
+
 def test_an_overlay_is_validated_like_the_shipped_configs(tmp_path: Path) -> None:
     (tmp_path / "physiology.yaml").write_text("growth_tau_s: {tiredness: fast}\n")
     with pytest.raises(ConfigError, match=r"physiology\.yaml: growth_tau_s\.tiredness: expected a number"):

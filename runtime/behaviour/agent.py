@@ -14,7 +14,7 @@ system reads ``style_weights()`` and ``handedness`` for walking style and arm ch
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -45,6 +45,7 @@ class Preset:
     role: Node
     dominant: Node           # "left" / "right" or a choice distribution
     degree: Node             # how strongly the dominant hand is preferred, in [0, 1]
+    styles: dict[str, str] = field(default_factory=dict)  # a walking style of STYLES -> the style file used instead
 
 
 def _set_role(params: np.ndarray, rows: np.ndarray, roles: np.ndarray) -> None:
@@ -57,7 +58,7 @@ def load_preset(name_or_path: str | Path) -> Preset:
     """Read an agent preset by shipped name or path; validate every value and distribution."""
     path = config.resolve("agents", name_or_path)
     root = config.load(path)
-    top = root.mapping(allowed=("description", "emotions", "physiology", "role", "handedness"))
+    top = root.mapping(allowed=("description", "emotions", "physiology", "role", "handedness", "styles"))
     values: dict[str, Node] = {}
     for section, names in (("emotions", EMOTIONS), ("physiology", PHYSIOLOGY)):
         if section in top:
@@ -72,7 +73,10 @@ def load_preset(name_or_path: str | Path) -> Preset:
         role=root.get("role", "walking"),
         dominant=hand.get("dominant", "right"),
         degree=hand.get("degree", 0.8),
+        styles={k: v.string() for k, v in top["styles"].mapping(allowed=STYLES).items()} if "styles" in top else {},
     )
+    for name in preset.styles.values():
+        config.resolve("styles", name)  # a style that is not there is refused now, naming the ones that are
     _draw_choice(preset.role, ROLES, np.random.default_rng(0), 1)
     _draw_choice(preset.dominant, ("left", "right"), np.random.default_rng(0), 1)
     _draw(preset.degree, np.random.default_rng(0), 1)

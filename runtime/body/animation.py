@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from runtime.base.errors import AmbleError
-from runtime.behaviour.agent import EMOTION_COLUMNS, AgentModel
+from runtime.behaviour.agent import EMOTION_COLUMNS, STYLES, AgentModel
 from runtime.behaviour.catalog import Catalog
 from runtime.behaviour.par import PAR
 from runtime.behaviour.resources import Resource
@@ -108,9 +108,13 @@ class BodyAnimation:
     def __init__(self, skeleton: Skeleton, styles: Styles, motions: Motions, catalog: Catalog,
                  agents: AgentModel, rng: np.random.Generator, objects: dict[str, np.ndarray] | None = None,
                  start_m: np.ndarray | None = None, heading_rad: np.ndarray | None = None,
-                 walk: WalkConfig | None = None) -> None:
+                 walk: WalkConfig | None = None, style_columns: np.ndarray | None = None) -> None:
+        """style_columns (n_agents, len(STYLES)): for each agent, the row of ``styles`` it walks each of the
+        emotion styles in (a preset may name a style of its own); None: STYLES' own rows."""
         self.sk, self.styles, self.motions, self.catalog, self.agents, self.rng = \
             skeleton, styles, motions, catalog, agents, rng
+        identity = np.arange(len(STYLES))
+        self._columns = None if style_columns is None or (style_columns == identity).all() else style_columns
         self.joints = skeleton.dofs
         self.objects = objects or {}
         self.walk = Walk(skeleton, agents.n, walk, start_m, heading_rad)
@@ -172,7 +176,7 @@ class BodyAnimation:
 
     def set_curves(self, curves: np.ndarray) -> None:
         """New style curves (n_styles, 11, 5) for every style, from the next tick (the style tuner)."""
-        self.styles = Styles(self.styles.gait, self.styles.posture, curves)
+        self.styles = Styles(self.styles.gait, self.styles.posture, curves, self.styles.names)
         self._emotions[:] = np.nan  # reblend
 
     def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
@@ -183,7 +187,7 @@ class BodyAnimation:
         """Joint targets (n_agents, n_dofs) rad and the PARs completed this tick."""
         emotions = self.agents.params[:, EMOTION_COLUMNS]
         if not (emotions == self._emotions).all():  # reblend only while some agent's style weights move
-            self._style, self._emotions = self.styles.blend(self._style_weights(dt_s)), emotions
+            self._style, self._emotions = self.styles.blend(self._stacked(self._style_weights(dt_s))), emotions
             if self._weights_now is not None and not (self._weights_now == self.agents.style_weights()).all():
                 self._emotions = np.full_like(emotions, np.nan)  # still on the way: blend again next tick
         style = self._style
@@ -239,6 +243,16 @@ class BodyAnimation:
             np.minimum(np.maximum(q, self.previous - step, out=q), self.previous + step, out=q)
         self.previous = q
         return q, completed
+
+    def _stacked(self, weights: np.ndarray) -> np.ndarray:
+        """Weights over STYLES (n, 5) as weights over the rows of ``styles``, each agent's own style rows."""
+        if self._columns is None:
+            return weights
+        out = np.zeros((len(weights), len(self.styles.gait)))
+        rows = np.arange(len(weights))
+        for k in range(weights.shape[1]):
+            np.add.at(out, (rows, self._columns[:, k]), weights[:, k])
+        return out
 
     def _style_weights(self, dt_s: float) -> np.ndarray:
         """The agents' style weights (n, n_styles), following their emotions over the walk's restyle_s: an

@@ -30,12 +30,13 @@ ARM_DOFS = STYLE_DOFS[:5]  # left and right, phase-shifted by pi
 
 @dataclass(frozen=True)
 class Styles:
-    """All style files stacked: gait (n_styles, len(GAIT)), posture (n_styles, 2),
-    curves (n_styles, 11, 5) in STYLES, GAIT, POSTURE, STYLE_DOFS and CURVE order."""
+    """Style files stacked: gait (n_styles, len(GAIT)), posture (n_styles, 2), curves (n_styles, 11, 5) in
+    GAIT, POSTURE, STYLE_DOFS and CURVE order; ``names`` the styles (STYLES first, then those presets name)."""
 
     gait: np.ndarray
     posture: np.ndarray
     curves: np.ndarray
+    names: tuple[str, ...] = ()
 
     def blend(self, weights: np.ndarray) -> Styles:
         """Per-agent styles from barycentric weights (n_agents, n_styles), in one product."""
@@ -81,11 +82,13 @@ def load_style(name_or_path: str | Path) -> Styles:
         node = dofs[dof]
         node.mapping(allowed=CURVE)
         rows.append([node[k].number(*CURVE_RANGES[k]) for k in CURVE])
-    return Styles(np.array([gait]), np.array([posture]), np.array([rows]))
+    return Styles(np.array([gait]), np.array([posture]), np.array([rows]), (Path(name_or_path).stem,))
 
 
-def load_styles() -> Styles:
-    """Every style of STYLES (configs/styles/NAME.yaml, an overlay's first), stacked in that order."""
-    styles = [load_style(name) for name in STYLES]
+def load_styles(extra: tuple[str, ...] = ()) -> Styles:
+    """Every style of STYLES (configs/styles/NAME.yaml, an overlay's first), then the ``extra`` styles that
+    presets name (a name or a path), stacked in that order."""
+    names = tuple(dict.fromkeys(STYLES + tuple(extra)))
+    styles = [load_style(name) for name in names]
     return Styles(np.concatenate([s.gait for s in styles]), np.concatenate([s.posture for s in styles]),
-                  np.concatenate([s.curves for s in styles]))
+                  np.concatenate([s.curves for s in styles]), names)

@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from runtime.base.errors import AmbleError
-from runtime.behaviour.agent import COLUMN, EMOTIONS, PHYSIOLOGY, ROLES, STYLES
+from runtime.behaviour.agent import COLUMN, EMOTIONS, PHYSIOLOGY, ROLES
 from runtime.behaviour.par import PAR
 from runtime.behaviour.resources import labels
 from runtime.behaviour.script import HANDS
@@ -110,7 +110,8 @@ class Control:
         self.actions = rt.behaviour.catalog.names
         self.objects = rt.behaviour.sampler.environment
         self.n_agents = rt.agents.n
-        self._styles = getattr(rt.animation, "styles", None)  # None: a runtime without a walk (no styles)
+        styles = getattr(rt.animation, "styles", None)  # None: a runtime without a walk (no styles)
+        self.style_names: tuple[str, ...] = styles.names if styles is not None else ()
         if rt.trace is not None:
             self.watch(rt.trace)
 
@@ -307,11 +308,11 @@ class Control:
         return path
 
     def _style_index(self, name: object) -> int:
-        if self._styles is None:
+        if not self.style_names:
             raise Invalid(("style",), "this runtime animates no walk: it has no styles to tune")
-        if name not in STYLES:
-            raise Invalid(("style",), f"no style {name!r}; valid: {', '.join(STYLES)}")
-        return STYLES.index(name)  # type: ignore[arg-type]
+        if name not in self.style_names:
+            raise Invalid(("style",), f"no style {name!r}; valid: {', '.join(self.style_names)}")
+        return self.style_names.index(name)  # type: ignore[arg-type]
 
     def _styles_now(self) -> Any:
         return self.rt.animation.styles  # type: ignore[attr-defined]

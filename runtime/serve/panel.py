@@ -37,7 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from drivers.backend import LosesJoints
 from runtime.base.errors import AmbleError, InputError
-from runtime.behaviour.agent import ROLES, STYLES
+from runtime.behaviour.agent import ROLES
 from runtime.behaviour.resources import SINGLE, Resource, labels
 from runtime.behaviour.script import HANDS
 from runtime.body.style import CURVE, CURVE_RANGES, STYLE_DOFS
@@ -302,7 +302,7 @@ class Panel:
             h["handedness"] = gui.add_slider("handedness", min=0.0, max=1.0, step=0.01, initial_value=0.8)
             h["rates"] = gui.add_html("")
         with tabs.add_tab("Style"):
-            h["style"] = gui.add_dropdown("style", STYLES, initial_value=view.style)
+            h["style"] = gui.add_dropdown("style", self.control.style_names or ("none",))
             for dof in STYLE_DOFS:
                 with gui.add_folder(dof.replace("_", " "), expand_by_default=False):
                     for key in CURVE:
