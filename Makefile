@@ -43,9 +43,12 @@ test: $(TOOLS)
 bench: $(BASE)
 	$(BIN)/amble bench
 
-# The README's pictures: the demo's key frames and timeline, a frame of its video at 10 s, the 10-minute walk.
-pictures: demo
+# The README's pictures: the demo's key frames and timeline, a frame of its video at 10 s, the 10-minute walk,
+# and the web panel as its browser test sees it (needs Chromium: apt-get install chromium).
+pictures: demo $(TOOLS)
 	cp out/keyframes.png out/timeline.png docs/
+	$(BIN)/python -m pytest -q -n0 tests/serve/test_panel.py -k slider
+	cp out/test-artifacts/panel.png docs/panel.png
 	$(BIN)/python -c "import imageio.v3 as iio; fps = iio.immeta('out/sidewalk.mp4')['fps']; \
 	iio.imwrite('docs/sidewalk.png', iio.imread('out/sidewalk.mp4', index=int(10 * fps)))"
 	$(BIN)/python bench/bench_walk.py --png docs/walk_10min.png
