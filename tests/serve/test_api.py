@@ -206,12 +206,17 @@ def test_a_stop_with_a_client_attached_ends_as_run_does(serve, signum: int | Non
     assert summary is not None and summary["ticks"] > 0 and events
 
 
-def test_the_rig_is_left_safe_when_served_and_stopped(serve) -> None:
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_the_rig_is_left_safe_when_stopped_with_a_client_attached(serve, signum: int, code: int) -> None:
     s = serve("--backend", "dynamixel", "--port", "emulated", "--no-panel")
-    assert s.state()["backend"]["status"]
-    returned, out, err = s.stop(signal.SIGTERM)
-    assert returned == 143, err
-    assert "torque off on 14 of 14" in out + err
+    assert "comm errors" in s.state()["backend"]["status"]
+    with connect(s.ws_url, open_timeout=30) as ws:
+        s.http.post("/api/agents/0/plan", json={"action": "gesture_point"})
+        ws.recv(timeout=30)
+        returned, out, err = s.stop(signum)
+    assert returned == code, err
+    assert "torque off on 14 of 14" in out + err and "Traceback" not in err
+    assert read_trace(s.trace)[2] is not None  # the summary: the trace is complete
 
 
 @pytest.mark.parametrize("args, message", [

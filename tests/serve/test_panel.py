@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from serving import ROOT, Served
+
+from runtime.output.trace import read_trace
 
 ARTIFACT = ROOT / "out" / "test-artifacts" / "panel.png"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -87,13 +90,17 @@ def test_a_slider_and_a_planned_action_from_the_panel_reach_the_runtime(serve, b
     assert yawn["duration_s"] == 20.0
 
     page.get_by_role("tab", name="Agent").click()
+    for close in page.locator(".mantine-Notification-closeButton").all():  # the picture without the toasts
+        close.click()
     time.sleep(1.0)  # let the 3D view draw a few frames for the picture
     ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACT))
     canvas = page.locator("canvas[data-engine]").screenshot()
     assert _not_blank(canvas), "the 3D view drew nothing"
-    code, _, err = s.stop()
-    assert code == 0, err
+    code, out, err = s.stop(signal.SIGINT)  # Ctrl-C with the browser still attached: a clean end
+    assert code == 130 and "Traceback" not in err, err
+    _, _, summary = read_trace(s.trace)
+    assert summary is not None and "ran 2 agent(s)" in out
 
 
 def test_with_a_token_the_panel_shows_no_control_until_it_is_given(serve, browser) -> None:
