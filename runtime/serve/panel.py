@@ -423,7 +423,8 @@ class Panel:
                 h["pending"].options = options
             h["timeline"].content = _timeline(frame.recent, view.agent, run["t_s"], self.control.actions)
         if frame.body is not None:
-            h["body"].content = _body_table(frame.body)
+            faults = [e for e in frame.recent if e.get("event") == "fault"][-5:]
+            h["body"].content = _body_table(frame.body, faults)
 
 
 # -- pictures as HTML (small, self-contained: no script runs in the page) --------------------------------
@@ -493,12 +494,15 @@ def _timeline(recent: list[dict[str, Any]], agent: int, t_s: float, actions: tup
             f'<svg width="{width}" height="{height}" style="background:#fafafa">{names}{"".join(shapes)}</svg>')
 
 
-def _body_table(body: dict[str, Any]) -> str:
+def _body_table(body: dict[str, Any], faults: list[dict[str, Any]]) -> str:
     lines = [f"<div style='font-size:12px'><b>{html.escape(body['name'])}</b>"]
     if "status" in body:
         lines.append(f": {html.escape(body['status'])}")
     if body.get("lost"):
         lines.append(f"<br>not granted now (lost joints): {', '.join(body['lost'])}")
+    for f in faults:
+        lines.append(f"<br>{f['t']:.1f} s {html.escape(f['kind'])} {html.escape(f['joint'])}: "
+                     f"{html.escape(str(f.get('message', '')))}")
     lines.append("</div>")
     if "joints" in body:
         lines.append('<table style="font-size:11px;width:100%"><tr><th align=left>joint</th><th>goal °</th>'

@@ -28,13 +28,27 @@ def _loop(rt: runtime.Runtime, control: Control, on_tick=None) -> threading.Thre
     return thread
 
 
-def test_a_tick_never_sees_half_a_change() -> None:
-    # Four clients set happy and sad to one value together; every tick must see them equal.
+def test_commands_change_the_runtime_only_between_ticks_and_whole() -> None:
+    # Four clients set happy and sad to one value together. Emotions change only in drain (between ticks):
+    # what a tick starts with is what the last drain left, and happy == sad always.
     rt = runtime.build("neutral", 3, seed=1, rate_hz=60, backend="record").open()
     control = Control(rt, "record")
-    seen: list[tuple[float, float]] = []
-    thread = _loop(rt, control, lambda r: seen.append((r.agents.params[0, COLUMN["happy"]],
-                                                       r.agents.params[0, COLUMN["sad"]])))
+    cols = [COLUMN["happy"], COLUMN["sad"]]
+    after_drain = rt.agents.params[0, cols].copy()
+    outside: list[np.ndarray] = []
+    seen: set[float] = set()
+
+    def between_ticks(r: runtime.Runtime) -> None:
+        nonlocal after_drain
+        if not np.array_equal(r.agents.params[0, cols], after_drain):
+            outside.append(r.agents.params[0, cols].copy())
+        control.drain()
+        after_drain = r.agents.params[0, cols].copy()
+        assert after_drain[0] == after_drain[1]
+        seen.add(float(after_drain[0]))
+    thread = threading.Thread(target=rt.run, args=(math.inf,),
+                              kwargs={"realtime": False, "on_tick": between_ticks, "stop": control.stopping.is_set})
+    thread.start()
 
     def client(seed: int) -> None:
         rng = random.Random(seed)
@@ -51,8 +65,7 @@ def test_a_tick_never_sees_half_a_change() -> None:
         control.stop()
         thread.join()
         rt.close()
-    assert len(seen) > 10 and all(h == s for h, s in seen)
-    assert len({h for h, _ in seen}) > 10  # the values did change while it ran
+    assert outside == [] and len(seen) > 30  # of 200 changes (several may land in one drain), each after a drain
 
 
 def test_a_reader_that_never_reads_loses_its_oldest_lines_not_the_loops_time(tmp_path) -> None:
