@@ -336,7 +336,7 @@ def _serve(args: argparse.Namespace) -> int:
                 signal.signal(signum, handler)
     stats = rt.stats
     print(f"ran {agents.n} agent(s) for {rt.t_s:.1f} s at {args.rate:g} Hz: {stats.ticks} ticks, "
-          f"{stats.overruns} overruns")
+          f"{stats.overruns} overruns" + (f", {stats.behind_s:.1f} s behind real time" if stats.behind_s else ""))
     if status is not None:
         print(f"{args.backend}: {status()}")
     print(f"trace: {args.trace}")
@@ -476,9 +476,11 @@ class _Progress:
             t_s = rt.t_s  # type: ignore[attr-defined]
             of = f" / {self.seconds:g}" if self.seconds < math.inf else ""
             text = f"  {t_s:8.1f}{of} s  ({self.line.speed(t_s):.1f}x real time)"
+            stats = rt.stats  # type: ignore[attr-defined]
             if self.status is not None:  # a body with a bus: tick rate, overruns, comm errors, lost joints
-                stats = rt.stats  # type: ignore[attr-defined]
                 text += f"  {self.line.speed(stats.ticks):.0f} ticks/s, {stats.overruns} overruns, {self.status()}"
+            if stats.behind_s:
+                text += f"  ({stats.behind_s:.1f} s behind real time: the body is slower than real time)"
             self.line.show(text)
 
     def done(self) -> None:

@@ -7,7 +7,9 @@ n agents advance together as numpy arrays; per-agent Python runs only on events.
 Time is simulated (tick k is at k * period_s); with ``realtime`` the loop waits
 for drift-free wall-clock deadlines and counts overruns, skipping missed ticks
 rather than bursting to catch up (sampling is exact for any dt, so a long tick
-stays statistically correct).
+stays statistically correct), up to MAX_CATCH_UP periods in one tick; a body
+slower than real time makes the run fall behind the wall clock (``Stats.behind_s``)
+instead of into ever longer ticks.
 
 A Runtime is assembled by ``runtime.build`` from config names; it takes what it runs
 (the agents, their behaviour model, the body's animation and a backend) and checks the
@@ -37,12 +39,17 @@ from runtime.output.samples import JointRecorder
 from runtime.output.trace import TraceWriter
 
 _FLUSH_EVERY_S = 0.5  # wall-clock seconds between trace flushes (the contract is at most 1 s)
+# A late real-time tick covers the periods it missed, up to this many: a body slower than real time (physics
+# whose cost grows with the simulated time of a tick) would otherwise get ever longer ticks and fall ever
+# further behind. Past it the loop lets the wall clock go and runs as fast as the body can.
+MAX_CATCH_UP = 4
 
 
 @dataclass
 class Stats:
     ticks: int = 0
     overruns: int = 0  # real-time ticks that started a whole period or more late
+    behind_s: float = 0.0  # wall-clock time let go because the body could not keep real time (see run)
 
 
 class Runtime:
@@ -290,7 +297,11 @@ class Runtime:
                     time.sleep(due - now)
                 elif now - due >= self.period_s:
                     self.stats.overruns += 1
-                    steps = int(min(1 + int((now - due) / self.period_s), n_ticks - done))
+                    missed = 1 + int((now - due) / self.period_s)
+                    steps = int(min(missed, MAX_CATCH_UP, n_ticks - done))
+                    if missed > MAX_CATCH_UP:  # let the clock go rather than pile up work
+                        start += (missed - steps) * self.period_s
+                        self.stats.behind_s += (missed - steps) * self.period_s
             self.tick(steps)
             done += steps
             if on_tick is not None:

@@ -65,6 +65,24 @@ def test_realtime_overruns_are_counted_and_skipped(monkeypatch) -> None:
     assert clock.now_s - 100.0 < 3.0 + 0.5  # and the wall clock did not run far past it
 
 
+def test_a_body_slower_than_real_time_falls_behind_instead_of_into_ever_longer_ticks(monkeypatch) -> None:
+    # Physics whose cost grows with the simulated time of a tick: 0.15 s of work per 0.1 s period.
+    clock = FakeWallClock()
+    monkeypatch.setattr(runtime.loop, "time", clock)
+    rt = build("neutral", 1, seed=0, rate_hz=10.0, animate=False, backend=None)
+    dts, original = [], rt.tick
+
+    def tick(steps: int = 1) -> list:
+        dts.append(steps)
+        clock.now_s += 0.15 * steps
+        return original(steps)
+    rt.tick = tick  # type: ignore[method-assign]
+    stats = rt.run(60.0, realtime=True)
+    assert rt.t_s == 60.0 and max(dts) <= runtime.loop.MAX_CATCH_UP  # the ticks stay short
+    assert len(dts) > 100  # and keep coming (unbounded catch-up ends in a handful of giant ticks)
+    assert stats.behind_s == pytest.approx(clock.now_s - 100.0 - 60.0, abs=0.5)  # the wall time let go, counted
+
+
 @pytest.mark.parametrize("realtime", [False, True])
 def test_the_trace_reaches_the_disk_within_a_second_of_wall_time(monkeypatch, tmp_path: Path,
                                                                   realtime: bool) -> None:
