@@ -1,0 +1,216 @@
+"""Benchmark of amble serve: the loop's tick rate with clients against its rate without.
+
+    amble bench serve   # or: .venv/bin/python bench/bench_serve.py [--backend record] [--rate 30] [--panel N]
+
+The claim: commands arrive on the server's threads but reach the runtime only between ticks, so a slow
+client never stalls the loop. ``amble serve`` runs in a process of its own on loopback ports it picks
+(the panel only with --panel); after a warm-up, two windows of the same length: idle, then loaded with
+10 API clients (each looping GET /api/state, PATCH a parameter, POST a planned yawn, DELETE it), 2
+WebSocket subscribers on /api/events and, with --panel N, N headless Chromium pages on the panel. A
+window's tick rate is the change of /api/state's "ticks" over a monotonic clock's (each read at the
+middle of its request). Also: the window's overruns, the requests/s the clients completed with their
+p50 / p99 latency, the events read, and the CPU of the serve process (utime + stime, /proc/PID/stat)
+and of this one (the clients) per core. The clients share the machine with the loop: what CPU they
+take from it is part of what is measured. Aim: the loaded rate within 5 % of the idle rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+from websockets.exceptions import WebSocketException
+from websockets.sync.client import connect
+
+ROOT = Path(__file__).resolve().parents[1]
+START_S = 120.0  # a busy machine imports pybullet and FastAPI slowly
+STOP_S = 30.0  # for the body to ease to rest before the process is killed
+TIMEOUT_S = 5.0  # one request, one WebSocket handshake, one page load
+RAMP_S = 1.0  # the clients connect before the loaded window opens
+MAX_LOOPS = 100_000  # per worker, besides the window's end
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+
+@contextlib.contextmanager
+def served(options: list[str]) -> Iterator[tuple[int, dict[str, str]]]:
+    """``amble serve OPTIONS`` on loopback: its pid and the origins it printed ({"api": ..., "panel": ...}).
+    Stopped however the block ends: POST /api/stop, then a kill if it has not ended within STOP_S."""
+    with tempfile.TemporaryDirectory(prefix="amble-bench-serve-") as work, open(Path(work, "stderr"), "w+") as err:
+        command = [sys.executable, "-u", "-m", "runtime.cli", "serve", "--http-port", "0", "--panel-port", "0",
+                   "--trace", str(Path(work, "serve.jsonl")), "--styles-dir", str(Path(work, "styles")), *options]
+        proc = subprocess.Popen(command, cwd=work, env={**os.environ, "PYTHONPATH": str(ROOT)}, text=True,
+                                stdout=subprocess.PIPE, stderr=err)  # stderr to a file: a full pipe would block it
+        printed: list[str] = []
+        reader = threading.Thread(target=lambda: printed.extend(iter(proc.stdout.readline, "")), daemon=True)
+        reader.start()
+        urls: dict[str, str] = {}
+        try:
+            deadline = time.monotonic() + START_S
+            while not any("Ctrl-C" in line for line in printed):
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    err.seek(0)
+                    raise SystemExit(f"amble serve did not start:\n{''.join(printed)}{err.read()}")
+                time.sleep(0.05)
+            urls = {m[1]: m[2].replace("localhost", "127.0.0.1")
+                    for m in re.finditer(r"^(panel|api): (http://[^/\s]+)", "".join(printed), re.M)}
+            yield proc.pid, urls
+        finally:
+            if proc.poll() is None and "api" in urls:
+                with contextlib.suppress(httpx.HTTPError):
+                    httpx.post(urls["api"] + "/api/stop", timeout=TIMEOUT_S)
+            else:
+                proc.kill()
+            try:
+                proc.wait(STOP_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            reader.join(TIMEOUT_S)
+
+
+def sample(http: httpx.Client, pid: int) -> tuple[float, int, int, float]:
+    """(monotonic time at the middle of the request, ticks, overruns, CPU seconds the serve process used)."""
+    before = time.monotonic()
+    state = http.get("/api/state").raise_for_status().json()
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()  # fields 3.. of proc(5)
+    cpu_s = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    return (before + time.monotonic()) / 2, state["ticks"], state["overruns"], cpu_s
+
+
+def api_client(api: str, agent: int, stop: threading.Event, done: list[tuple[float, float]],
+               failed: list[str]) -> None:
+    """GET the state, PATCH a parameter, POST a plan, DELETE it, over and over; done: (end time, latency)."""
+    with httpx.Client(base_url=api, timeout=TIMEOUT_S) as http:
+        def call(method: str, path: str, ok: tuple[int, ...], **kw: object) -> httpx.Response | None:
+            start = time.monotonic()
+            try:
+                response = http.request(method, path, **kw)
+            except httpx.HTTPError as exc:
+                failed.append(f"{method} {path}: {exc!r}")
+                return None
+            if response.status_code not in ok:
+                failed.append(f"{method} {path}: {response.status_code} {response.text[:200]}")
+                return None
+            done.append((time.monotonic(), time.monotonic() - start))
+            return response
+
+        for k in range(MAX_LOOPS):
+            if stop.is_set():
+                return
+            call("GET", "/api/state", (200,))
+            call("PATCH", f"/api/agents/{agent}", (200,), json={"params": {"happy": k % 11 / 10}})
+            plan = call("POST", f"/api/agents/{agent}/plan", (201,), json={"action": "yawn", "duration_s": 1.0})
+            if plan is not None:  # 404: the yawn had already started, so it was no longer pending
+                call("DELETE", f"/api/agents/{agent}/plan/{plan.json()['par']}", (204, 404))
+
+
+def subscriber(api: str, stop: threading.Event, done: list[float], failed: list[str]) -> None:
+    """Read /api/events until stopped; done: the arrival time of each event."""
+    try:
+        with connect(api.replace("http://", "ws://") + "/api/events", open_timeout=TIMEOUT_S, close_timeout=1) as ws:
+            for _ in range(MAX_LOOPS * 100):
+                if stop.is_set():
+                    return
+                with contextlib.suppress(TimeoutError):
+                    ws.recv(timeout=0.5)
+                    done.append(time.monotonic())
+    except (OSError, WebSocketException) as exc:
+        failed.append(f"/api/events: {exc!r}")
+
+
+@contextlib.contextmanager
+def panel_pages(url: str, n: int) -> Iterator[None]:
+    """n headless Chromium pages (Debian's chromium, driven by Playwright) open on the panel."""
+    from playwright.sync_api import sync_playwright
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=shutil.which("chromium"), args=["--no-sandbox"])
+        try:
+            for _ in range(n):
+                browser.new_page().goto(url, timeout=TIMEOUT_S * 1000)
+            yield
+        finally:
+            browser.close()
+
+
+def measure(args: argparse.Namespace, pid: int, urls: dict[str, str], http: httpx.Client, loaded: bool) -> float:
+    """One window, idle or loaded; prints its row and returns its tick rate."""
+    stop, done, events, failed = threading.Event(), [], [], []
+    workers = [threading.Thread(target=api_client, args=(urls["api"], i % args.agents, stop, done, failed))
+               for i in range(args.clients if loaded else 0)]
+    workers += [threading.Thread(target=subscriber, args=(urls["api"], stop, events, failed))
+                for _ in range(args.subscribers if loaded else 0)]
+    try:
+        with panel_pages(urls["panel"] + "/", args.panel) if loaded and args.panel else contextlib.nullcontext():
+            for worker in workers:
+                worker.start()
+            time.sleep(RAMP_S if loaded else 0.0)
+            own = time.process_time()
+            t0, ticks0, over0, cpu0 = sample(http, pid)
+            time.sleep(args.seconds)
+            t1, ticks1, over1, cpu1 = sample(http, pid)
+            own = time.process_time() - own
+    finally:
+        stop.set()
+        for worker in workers:
+            worker.join(2 * TIMEOUT_S)
+    wall, latencies = t1 - t0, sorted(s for t, s in done if t0 <= t <= t1)
+    rate = (ticks1 - ticks0) / wall
+    row = (f"{'loaded' if loaded else 'idle':<8}{rate:>9.2f}{over1 - over0:>10}{(cpu1 - cpu0) / wall:>11.0%}"
+           f"{own / wall:>11.0%}")
+    if latencies:
+        row += (f"{len(latencies) / wall:>12.1f}{1000 * latencies[len(latencies) // 2]:>8.1f}"
+                f"{1000 * latencies[int(0.99 * len(latencies))]:>8.1f}{sum(t0 <= t <= t1 for t in events):>8}")
+    print(row + (f"{len(failed):>8} failed, the first: {failed[0]}" if failed else ""), flush=True)
+    return rate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backend", default="sim", choices=("record", "sim"), help="the body (default sim)")
+    parser.add_argument("--scene", default="sidewalk", help="the sim's scene (default sidewalk)")
+    parser.add_argument("--agents", type=int, default=6, help="number of agents (default 6)")
+    parser.add_argument("--agent", help="agent presets, a comma list (default: amble serve's)")
+    parser.add_argument("--rate", type=float, default=60.0, help="control rate in Hz (default 60)")
+    parser.add_argument("--seconds", type=float, default=20.0, help="length of each window (default 20)")
+    parser.add_argument("--warmup", type=float, default=3.0, help="seconds before the first window (default 3)")
+    parser.add_argument("--clients", type=int, default=10, help="API client threads (default 10)")
+    parser.add_argument("--subscribers", type=int, default=2, help="WebSocket subscribers (default 2)")
+    parser.add_argument("--panel", type=int, default=0, metavar="N", help="serve the panel and open N headless "
+                        "Chromium pages on it in the loaded window (default 0: no panel)")
+    args = parser.parse_args()
+    if not 0 < args.seconds <= 3600 or not 0 <= args.warmup <= 600:
+        parser.error("--seconds must be in (0, 3600] and --warmup in [0, 600]")
+    if args.panel and importlib.util.find_spec("runtime.serve.panel") is None:
+        parser.error("--panel: this checkout's amble serve has no web panel yet (runtime/serve/panel.py)")
+    if args.panel and not (shutil.which("chromium") and importlib.util.find_spec("playwright")):
+        parser.error("--panel needs Debian's chromium on PATH and Playwright for Python")
+    body = ["--backend", args.backend, *(["--scene", args.scene] if args.backend == "sim" else []),
+            "--agents", str(args.agents), "--rate", f"{args.rate:g}", *(["--agent", args.agent] if args.agent else []),
+            *([] if args.panel else ["--no-panel"])]
+    print(f"amble serve {' '.join(body)}: windows of {args.seconds:g} s after {args.warmup:g} s of warm-up; "
+          f"load: {args.clients} API clients, {args.subscribers} WebSocket subscribers, {args.panel} panel pages; "
+          f"{os.cpu_count()} cores")
+    print(f"{'window':<8}{'ticks/s':>9}{'overruns':>10}{'serve CPU':>11}{'bench CPU':>11}{'requests/s':>12}"
+          f"{'p50 ms':>8}{'p99 ms':>8}{'events':>8}")
+    with served(body) as (pid, urls), httpx.Client(base_url=urls["api"], timeout=TIMEOUT_S) as http:
+        time.sleep(args.warmup)
+        idle, loaded = (measure(args, pid, urls, http, loaded) for loaded in (False, True))
+    ratio = loaded / idle
+    print(f"loaded / idle: {ratio:.1%} -> {'PASS' if abs(ratio - 1) <= 0.05 else 'FAIL'} (aim: within 5 %)"
+          + ("" if idle >= 0.95 * args.rate else f"; idle, the body kept only {idle:.1f} of {args.rate:g} ticks/s"))
+
+
+if __name__ == "__main__":
+    main()
