@@ -1,5 +1,5 @@
 # make demo | make test | make bench — each creates .venv and installs what it needs when missing.
-# demo and bench install amble alone; test also installs the test tools.
+# demo installs amble alone; test and bench also install the test tools (bench_serve drives the API with httpx).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
@@ -40,7 +40,7 @@ demo: $(BASE)
 test: $(TOOLS)
 	$(BIN)/python -m pytest -q
 
-bench: $(BASE)
+bench: $(TOOLS)
 	$(BIN)/amble bench
 
 # The README's pictures: the demo's key frames and timeline, a frame of its video at 10 s, the 10-minute walk,
