@@ -206,7 +206,11 @@ def main() -> None:
           f"{'p50 ms':>8}{'p99 ms':>8}{'events':>8}")
     with served(body) as (pid, urls), httpx.Client(base_url=urls["api"], timeout=TIMEOUT_S) as http:
         time.sleep(args.warmup)
-        idle, loaded = (measure(args, pid, urls, http, loaded) for loaded in (False, True))
+        try:
+            idle, loaded = (measure(args, pid, urls, http, loaded) for loaded in (False, True))
+        except httpx.HTTPError as exc:  # its loop took more than amble serve's 5 s to answer: far behind
+            raise SystemExit(f"bench_serve: GET /api/state was not answered ({exc!r}); the loop is far behind "
+                             "real time: try fewer --agents or a lower --rate") from None
     ratio = loaded / idle
     print(f"loaded / idle: {ratio:.1%} -> {'PASS' if abs(ratio - 1) <= 0.05 else 'FAIL'} (aim: within 5 %)"
           + ("" if idle >= 0.95 * args.rate else f"; idle, the body kept only {idle:.1f} of {args.rate:g} ticks/s"))
