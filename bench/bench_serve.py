@@ -103,7 +103,8 @@ def api_client(api: str, agent: int, stop: threading.Event, done: list[tuple[flo
             if response.status_code not in ok:
                 failed.append(f"{method} {path}: {response.status_code} {response.text[:200]}")
                 return None
-            done.append((time.monotonic(), time.monotonic() - start))
+            end = time.monotonic()
+            done.append((end, end - start))
             return response
 
         for k in range(MAX_LOOPS):
@@ -207,7 +208,7 @@ def main() -> None:
     with served(body) as (pid, urls), httpx.Client(base_url=urls["api"], timeout=TIMEOUT_S) as http:
         time.sleep(args.warmup)
         try:
-            idle, loaded = (measure(args, pid, urls, http, loaded) for loaded in (False, True))
+            idle, loaded = (measure(args, pid, urls, http, load) for load in (False, True))
         except httpx.HTTPError as exc:  # its loop took more than amble serve's 5 s to answer: far behind
             raise SystemExit(f"bench_serve: GET /api/state was not answered ({exc!r}); the loop is far behind "
                              "real time: try fewer --agents or a lower --rate") from None
