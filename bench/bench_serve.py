@@ -9,9 +9,11 @@ client never stalls the loop. ``amble serve`` runs in a process of its own on lo
 WebSocket subscribers on /api/events and, with --panel N, N headless Chromium pages on the panel. A
 window's tick rate is the change of /api/state's "ticks" over a monotonic clock's (each read at the
 middle of its request). Also: the window's overruns, the requests/s the clients completed with their
-p50 / p99 latency, the events read, and the CPU of the serve process (utime + stime, /proc/PID/stat)
-and of this one (the clients) per core. The clients share the machine with the loop: what CPU they
-take from it is part of what is measured. Aim: the loaded rate within 5 % of the idle rate.
+p50 / p99 latency, the events read, and CPU in cores: of the serve process (utime + stime from
+/proc/PID/stat), of this one (the clients), and of everything else (/proc/stat's busy time less those
+two; a few % either way is noise): the Chromium pages, or another job spoiling the figures. The
+clients share the machine with the loop: what CPU they take from it is part of what is measured.
+Aim: the loaded rate within 5 % of the idle rate.
 """
 
 from __future__ import annotations
@@ -80,13 +82,16 @@ def served(options: list[str]) -> Iterator[tuple[int, dict[str, str]]]:
             reader.join(TIMEOUT_S)
 
 
-def sample(http: httpx.Client, pid: int) -> tuple[float, int, int, float]:
-    """(monotonic time at the middle of the request, ticks, overruns, CPU seconds the serve process used)."""
+def sample(http: httpx.Client, pid: int) -> tuple[float, int, int, float, float]:
+    """(monotonic time at the middle of the request, ticks, overruns, CPU seconds of the serve process, of
+    the whole machine)."""
     before = time.monotonic()
     state = http.get("/api/state").raise_for_status().json()
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()  # fields 3.. of proc(5)
-    cpu_s = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-    return (before + time.monotonic()) / 2, state["ticks"], state["overruns"], cpu_s
+    user, nice, system, _, _, irq, softirq, steal = map(int, Path("/proc/stat").read_text().split()[1:9])
+    serve_s, machine_s = int(fields[11]) + int(fields[12]), user + nice + system + irq + softirq + steal
+    middle = (before + time.monotonic()) / 2
+    return middle, state["ticks"], state["overruns"], serve_s / CLOCK_TICKS, machine_s / CLOCK_TICKS
 
 
 def api_client(api: str, agent: int, stop: threading.Event, done: list[tuple[float, float]],
@@ -158,18 +163,18 @@ def measure(args: argparse.Namespace, pid: int, urls: dict[str, str], http: http
                 worker.start()
             time.sleep(RAMP_S if loaded else 0.0)
             own = time.process_time()
-            t0, ticks0, over0, cpu0 = sample(http, pid)
+            t0, ticks0, over0, cpu0, all0 = sample(http, pid)
             time.sleep(args.seconds)
-            t1, ticks1, over1, cpu1 = sample(http, pid)
+            t1, ticks1, over1, cpu1, all1 = sample(http, pid)
             own = time.process_time() - own
     finally:
         stop.set()
         for worker in workers:
             worker.join(2 * TIMEOUT_S)
     wall, latencies = t1 - t0, sorted(s for t, s in done if t0 <= t <= t1)
-    rate = (ticks1 - ticks0) / wall
-    row = (f"{'loaded' if loaded else 'idle':<8}{rate:>9.2f}{over1 - over0:>10}{(cpu1 - cpu0) / wall:>11.0%}"
-           f"{own / wall:>11.0%}")
+    rate, serve_cpu = (ticks1 - ticks0) / wall, cpu1 - cpu0
+    row = (f"{'loaded' if loaded else 'idle':<8}{rate:>9.2f}{over1 - over0:>10}{serve_cpu / wall:>11.0%}"
+           f"{own / wall:>11.0%}{(all1 - all0 - serve_cpu - own) / wall:>11.0%}")
     if latencies:
         row += (f"{len(latencies) / wall:>12.1f}{1000 * latencies[len(latencies) // 2]:>8.1f}"
                 f"{1000 * latencies[int(0.99 * len(latencies))]:>8.1f}{sum(t0 <= t <= t1 for t in events):>8}")
@@ -203,8 +208,8 @@ def main() -> None:
     print(f"amble serve {' '.join(body)}: windows of {args.seconds:g} s after {args.warmup:g} s of warm-up; "
           f"load: {args.clients} API clients, {args.subscribers} WebSocket subscribers, {args.panel} panel pages; "
           f"{os.cpu_count()} cores")
-    print(f"{'window':<8}{'ticks/s':>9}{'overruns':>10}{'serve CPU':>11}{'bench CPU':>11}{'requests/s':>12}"
-          f"{'p50 ms':>8}{'p99 ms':>8}{'events':>8}")
+    print(f"{'window':<8}{'ticks/s':>9}{'overruns':>10}{'serve CPU':>11}{'bench CPU':>11}{'other CPU':>11}"
+          f"{'requests/s':>12}{'p50 ms':>8}{'p99 ms':>8}{'events':>8}")
     with served(body) as (pid, urls), httpx.Client(base_url=urls["api"], timeout=TIMEOUT_S) as http:
         time.sleep(args.warmup)
         try:
