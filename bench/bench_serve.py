@@ -39,7 +39,8 @@ from websockets.sync.client import connect
 ROOT = Path(__file__).resolve().parents[1]
 START_S = 120.0  # a busy machine imports pybullet and FastAPI slowly
 STOP_S = 30.0  # for the body to ease to rest before the process is killed
-TIMEOUT_S = 5.0  # one request, one WebSocket handshake, one page load
+TIMEOUT_S = 5.0  # one request, one WebSocket handshake
+PAGE_S = 60.0  # for a page to draw the panel's controls: a busy machine renders WebGL in software slowly
 RAMP_S = 1.0  # the clients connect before the loaded window opens
 MAX_LOOPS = 100_000  # per worker, besides the window's end
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
@@ -138,13 +139,15 @@ def subscriber(api: str, stop: threading.Event, done: list[float], failed: list[
 
 @contextlib.contextmanager
 def panel_pages(url: str, n: int) -> Iterator[None]:
-    """n headless Chromium pages (Debian's chromium, driven by Playwright) open on the panel."""
+    """n headless Chromium pages (Debian's chromium, driven by Playwright) open on the panel, its controls drawn."""
     from playwright.sync_api import sync_playwright
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=shutil.which("chromium"), args=["--no-sandbox"])
         try:
             for _ in range(n):
-                browser.new_page().goto(url, timeout=TIMEOUT_S * 1000)
+                page = browser.new_page()
+                page.goto(url, timeout=PAGE_S * 1000)
+                page.locator("label").first.wait_for(timeout=PAGE_S * 1000)
             yield
         finally:
             browser.close()
