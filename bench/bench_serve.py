@@ -221,7 +221,7 @@ def main() -> None:
             raise SystemExit(f"bench_serve: GET /api/state was not answered ({exc!r}); the loop is far behind "
                              "real time: try fewer --agents or a lower --rate") from None
     ratio = loaded / idle
-    print(f"loaded / idle: {ratio:.1%} -> {'PASS' if abs(ratio - 1) <= 0.05 else 'FAIL'} (aim: within 5 %)"
+    print(f"loaded / idle: {ratio:.2%} -> {'PASS' if abs(ratio - 1) <= 0.05 else 'FAIL'} (aim: within 5 %)"
           + ("" if idle >= 0.95 * args.rate else f"; idle, the body kept only {idle:.1f} of {args.rate:g} ticks/s"))
 
 
