@@ -138,11 +138,17 @@ def subscriber(api: str, stop: threading.Event, done: list[float], failed: list[
 
 
 @contextlib.contextmanager
-def panel_pages(url: str, n: int) -> Iterator[None]:
-    """n headless Chromium pages (Debian's chromium, driven by Playwright) open on the panel, its controls drawn."""
+def panel_pages(url: str, n: int, nice: int) -> Iterator[None]:
+    """n headless Chromium pages (Debian's chromium, driven by Playwright) open on the panel, its controls drawn;
+    the browser at niceness ``nice`` (a browser on another machine takes none of the server's CPU)."""
     from playwright.sync_api import sync_playwright
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=shutil.which("chromium"), args=["--no-sandbox"])
+    with sync_playwright() as playwright, tempfile.TemporaryDirectory() as work:
+        chromium = shutil.which("chromium")
+        if nice:
+            chromium = str(Path(work, "chromium"))
+            Path(chromium).write_text(f'#!/bin/sh\nexec nice -n {nice} {shutil.which("chromium")} "$@"\n')
+            os.chmod(chromium, 0o755)
+        browser = playwright.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
         try:
             for _ in range(n):
                 page = browser.new_page()
@@ -161,7 +167,7 @@ def measure(args: argparse.Namespace, pid: int, urls: dict[str, str], http: http
     workers += [threading.Thread(target=subscriber, args=(urls["api"], stop, events, failed))
                 for _ in range(args.subscribers if loaded else 0)]
     try:
-        with panel_pages(urls["panel"] + "/", args.panel) if loaded and args.panel else contextlib.nullcontext():
+        with panel_pages(urls["panel"] + "/", args.panel, args.browser_nice) if loaded and args.panel else contextlib.nullcontext():
             for worker in workers:
                 worker.start()
             time.sleep(RAMP_S if loaded else 0.0)
@@ -189,20 +195,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backend", default="sim", choices=("record", "sim"), help="the body (default sim)")
     parser.add_argument("--scene", default="sidewalk", help="the sim's scene (default sidewalk)")
-    parser.add_argument("--agents", type=int, default=6, help="number of agents (default 6)")
+    parser.add_argument("--agents", type=int, default=3, help="number of agents (default 3)")
     parser.add_argument("--agent", help="agent presets, a comma list (default: amble serve's)")
-    parser.add_argument("--rate", type=float, default=60.0, help="control rate in Hz (default 60)")
+    parser.add_argument("--rate", type=float, default=30.0, help="control rate in Hz (default 30)")
     parser.add_argument("--seconds", type=float, default=20.0, help="length of each window (default 20)")
     parser.add_argument("--warmup", type=float, default=3.0, help="seconds before the first window (default 3)")
     parser.add_argument("--clients", type=int, default=10, help="API client threads (default 10)")
     parser.add_argument("--subscribers", type=int, default=2, help="WebSocket subscribers (default 2)")
-    parser.add_argument("--panel", type=int, default=0, metavar="N", help="serve the panel and open N headless "
-                        "Chromium pages on it in the loaded window (default 0: no panel)")
+    parser.add_argument("--panel", type=int, default=1, metavar="N", help="serve the panel and open N headless "
+                        "Chromium pages on it in the loaded window (default 1; 0: no panel)")
+    parser.add_argument("--browser-nice", type=int, default=0, metavar="N", help="run the panel pages' browser "
+                        "at this niceness (19: as if on another machine; default 0)")
     args = parser.parse_args()
     if not 0 < args.seconds <= 3600 or not 0 <= args.warmup <= 600:
         parser.error("--seconds must be in (0, 3600] and --warmup in [0, 600]")
-    if args.panel and importlib.util.find_spec("runtime.serve.panel") is None:
-        parser.error("--panel: this checkout's amble serve has no web panel yet (runtime/serve/panel.py)")
+    if args.panel and not shutil.which("chromium"):
+        print("bench_serve: no chromium on PATH (apt-get install chromium): measuring without the panel")
+        args.panel = 0
     if args.panel and not (shutil.which("chromium") and importlib.util.find_spec("playwright")):
         parser.error("--panel needs Debian's chromium on PATH and Playwright for Python")
     body = ["--backend", args.backend, *(["--scene", args.scene] if args.backend == "sim" else []),

@@ -157,7 +157,7 @@ class ApiServer:
 
     def __init__(self, api: FastAPI, host: str, port: int) -> None:
         self._server = uvicorn.Server(uvicorn.Config(api, host=host, port=port, log_level="critical",
-                                                     ws="websockets-sansio", lifespan="off"))
+                                                     ws="websockets-sansio", lifespan="off", http="httptools"))
         self._server.install_signal_handlers = lambda: None  # type: ignore[method-assign]
         self._thread = threading.Thread(target=self._serve, name="amble-api", daemon=True)
         self.host = host

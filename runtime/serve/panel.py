@@ -154,7 +154,7 @@ class Panel:
     # -- the loop's side: copy, never draw ----------------------------------------------------------
     def update(self, rt: Runtime) -> None:
         now = time.monotonic()
-        if now < self._next_frame_s:
+        if now < self._next_frame_s or not self._views:  # nobody watching: nothing to copy or draw
             return
         self._next_frame_s = now + _FRAME_S
         root_m, heading_rad = rt.animation.root()
