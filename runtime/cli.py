@@ -257,14 +257,16 @@ def _run(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     """``amble serve``: the runtime in real time until stopped, commanded through a web panel and an API.
 
-    The servers bind before the body opens (a taken port is refused with nothing touched) and are run
-    from threads of their own; the loop, on the main thread, applies their commands between ticks. The
-    first Ctrl-C or SIGTERM (or the stop button, or POST /api/stop) ends the run after its tick, as
-    ``amble run`` ends: summary written, the body eased to rest, torque off; a second one does not wait."""
+    The servers run in a process of their own (``runtime.serve.process``) and bind before the body opens (a
+    taken port is refused with nothing touched); the loop, on this process's main thread, runs their
+    commands between ticks. The first Ctrl-C or SIGTERM (or the Stop button, or POST /api/stop) ends the
+    run after its tick, as ``amble run`` ends: summary written, the body eased to rest, torque off; a
+    second one does not wait for the tick."""
     from runtime.builder import build
     from runtime.output.trace import TraceWriter
-    from runtime.serve.api import ApiServer, app
-    from runtime.serve.control import Control
+    from runtime.serve.control import Description
+    from runtime.serve.loop_side import Executor
+    from runtime.serve.process import Options, ServerProcess
     from runtime.serve.security import check_exposure
 
     _log_to_stderr(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
@@ -275,10 +277,12 @@ def _serve(args: argparse.Namespace) -> int:
     rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
                observations=args.observations, script=args.script, individual=not args.identical,
                configs=args.configs, **options)
-    backend, agents = rt.backend, rt.agents
-    status = backend.status if isinstance(backend, Reports) else None
-    control = Control(rt, args.backend, status, Path(args.styles_dir))
-    servers: list[object] = []
+    agents = rt.agents
+    servers = ServerProcess(Description.of(rt, args.backend, args.configs),
+                            Options(args.host, args.http_port, None if args.no_panel else args.panel_port, token,
+                                    Path(args.styles_dir)))
+    api_port, panel_port = servers.start()
+    executor = Executor(rt, args.backend, servers.conn)
     signalled: list[int] = []
     previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
 
@@ -286,36 +290,25 @@ def _serve(args: argparse.Namespace) -> int:
         if signalled:  # the second: do not wait for the tick
             raise KeyboardInterrupt if signum == signal.SIGINT else SystemExit(128 + signum)
         signalled.append(signum)
-        control.stop()
+        executor.stopping.set()
 
     progress = None
     try:
-        api = ApiServer(app(control, token), args.host, args.http_port)
-        servers.append(api)
-        api_port = api.start()
-        panel = None
-        if not args.no_panel:
-            from runtime.serve.panel import Panel
-            panel = Panel(control, rt, args.host, args.panel_port, token)
-            servers.append(panel)
-            panel_port = panel.start()
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, on_signal)
         rt.open()  # only now, with the servers listening and the body open, is the trace replaced
         rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
-        control.watch(rt.trace)
+        executor.watch(rt.trace)
         shown = "localhost" if args.host == "127.0.0.1" else args.host
-        if panel is not None:
+        if panel_port is not None:
             print(f"panel: http://{shown}:{panel_port}/", flush=True)
         print(f"api: http://{shown}:{api_port}/api/state (documented at http://{shown}:{api_port}/docs)", flush=True)
         if token is not None and args.token is None:
             print(f"token: {token} (every API request and panel user needs it)", flush=True)
         print("Ctrl-C stops; the stop button and POST /api/stop too", flush=True)
-        progress = _Progress(args.seconds, status)
-        ticks: list[Callable[[object], None]] = [control.drain, progress]  # type: ignore[list-item]
-        if panel is not None:
-            ticks.insert(1, panel.update)  # type: ignore[arg-type]
-        rt.run(args.seconds, realtime=True, on_tick=lambda r: [f(r) for f in ticks], stop=control.stopping.is_set)
+        progress = _Progress(args.seconds, executor.status)
+        rt.run(args.seconds, realtime=True, on_tick=lambda r: (executor.drain(), progress(r)),
+               stop=executor.stopping.is_set)
     except KeyboardInterrupt:
         signalled[:] = [signal.SIGINT]
     except SystemExit as exc:
@@ -324,12 +317,12 @@ def _serve(args: argparse.Namespace) -> int:
         for signum in (signal.SIGINT, signal.SIGTERM):  # closing the body safely is not to be cut short
             signal.signal(signum, lambda *_: print("amble: easing the body to rest, then stopping",
                                                    file=sys.stderr))
-        control.close()
+        executor.stopping.set()
         try:
             rt.close()  # the body first: eased to rest, torque off
         finally:
-            for server in reversed(servers):
-                server.stop()  # type: ignore[attr-defined]
+            executor.close()
+            servers.stop()
             if progress is not None:
                 progress.done()
             for signum, handler in previous.items():
@@ -337,8 +330,8 @@ def _serve(args: argparse.Namespace) -> int:
     stats = rt.stats
     print(f"ran {agents.n} agent(s) for {rt.t_s:.1f} s at {args.rate:g} Hz: {stats.ticks} ticks, "
           f"{stats.overruns} overruns" + (f", {stats.behind_s:.1f} s behind real time" if stats.behind_s else ""))
-    if status is not None:
-        print(f"{args.backend}: {status()}")
+    if executor.status is not None:
+        print(f"{args.backend}: {executor.status()}")
     print(f"trace: {args.trace}")
     if signalled:
         print(f"amble: interrupted at {rt.t_s:.1f} s: wrote {args.trace}", file=sys.stderr)
@@ -480,7 +473,7 @@ class _Progress:
             if self.status is not None:  # a body with a bus: tick rate, overruns, comm errors, lost joints
                 text += f"  {self.line.speed(stats.ticks):.0f} ticks/s, {stats.overruns} overruns, {self.status()}"
             if stats.behind_s:
-                text += f"  ({stats.behind_s:.1f} s behind real time: the body is slower than real time)"
+                text += f"  ({stats.behind_s:.1f} s behind real time)"
             self.line.show(text)
 
     def done(self) -> None:

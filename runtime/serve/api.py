@@ -9,6 +9,7 @@ refused by the request models, a name or value the run does not have by ``Contro
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hmac
 import threading
 from typing import Any, Literal
@@ -128,7 +129,11 @@ def app(control: Control, token: str | None = None) -> FastAPI:
             return
         await ws.accept()
         loop, ready = asyncio.get_running_loop(), asyncio.Event()
-        subscription = control.subscribe(wake=lambda: loop.call_soon_threadsafe(ready.set))
+
+        def wake() -> None:  # on the thread that hands over the lines
+            with contextlib.suppress(RuntimeError):  # this connection's event loop has closed
+                loop.call_soon_threadsafe(ready.set)
+        subscription = control.subscribe(wake=wake)
         dropped = 0
         try:
             while not control.stopping.is_set():
@@ -179,7 +184,7 @@ class ApiServer:
         if not self._server.started:
             self.stop()
             raise InputError(f"the API could not listen on {self.host}: the port is taken or the address is not "
-                             "this machine's (give another --api-port or --host)")
+                             "this machine's (give another --http-port or --host)")
         return int(self._server.servers[0].sockets[0].getsockname()[1])
 
     def stop(self) -> None:

@@ -1,11 +1,13 @@
-"""The one door into a running Runtime from other threads (``amble serve``: the web panel and the HTTP API).
+"""The one door into a running Runtime for the web panel and the HTTP API of ``amble serve``.
 
-A command is validated where it arrives, on the caller's thread, against what cannot change while the
-runtime runs (the agents, the catalog, the scene's objects, the style table), so a bad request is refused
-whole, with the field it names, and nothing reaches the runtime half-applied. A valid command becomes one
-closure on a queue that the loop runs between ticks (``drain``): a tick never sees half a change, and the
-loop never waits on a client. A caller that needs an answer (a new PAR's id, a state snapshot) waits on a
-future the loop completes.
+``Control`` validates a command where it arrives, on the caller's thread, against a ``Description`` of
+what cannot change while the runtime runs (the agents, the catalog, the scene's objects, the styles), so a
+bad request is refused whole, with the field it names, and nothing reaches the runtime half-applied. A
+valid command goes through a link to the loop's side (``runtime.serve.loop_side.Executor``), which runs it
+between ticks; a caller that needs an answer (a new PAR, a state snapshot) waits for it, the loop never
+waits for a caller. The link is the Executor itself within one process (tests, the Python API) or a pipe
+to the loop's process (``runtime.serve.process``: amble serve keeps its servers out of the loop's
+interpreter).
 
 Trace lines fan out to subscribers, each through its own bounded queue: a slow reader loses its oldest
 lines (and is told how many), never the loop's time.
@@ -16,26 +18,22 @@ from __future__ import annotations
 import collections
 import threading
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future
-from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import dataclass
 from numbers import Real
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
 
 from runtime.base.errors import AmbleError
-from runtime.behaviour.agent import COLUMN, EMOTIONS, PHYSIOLOGY, ROLES
-from runtime.behaviour.par import PAR
-from runtime.behaviour.resources import labels
+from runtime.behaviour.agent import EMOTIONS, PHYSIOLOGY, ROLES
 from runtime.behaviour.script import HANDS
 from runtime.body.style import CURVE, CURVE_RANGES, GAIT, POSTURE, STYLE_DOFS
-from runtime.loop import Runtime
-from runtime.output.trace import TraceWriter
 
 SETTABLE = EMOTIONS + PHYSIOLOGY  # agent parameters a client may set; the role sets speaking / listening
 Loc = tuple[str | int, ...]
+Command = tuple[Any, ...]  # ("update", agent, ...): what the loop's side runs (loop_side.Executor)
 
 
 class Invalid(AmbleError):
@@ -44,6 +42,9 @@ class Invalid(AmbleError):
     def __init__(self, loc: Loc, message: str) -> None:
         super().__init__(f"{'.'.join(map(str, loc))}: {message}")
         self.loc, self.message = loc, message
+
+    def __reduce__(self) -> tuple[Any, ...]:  # crosses the pipe from the loop's process
+        return type(self), (self.loc, self.message)
 
 
 class NotFound(Invalid):
@@ -54,6 +55,40 @@ class Stopped(AmbleError):
     """The runtime has stopped (or did not answer in time): the command was not applied."""
 
 
+@dataclass(frozen=True)
+class Description:
+    """What a running runtime offers, fixed for its run: all the front needs to validate and to draw."""
+
+    n_agents: int
+    presets: tuple[str, ...]
+    actions: tuple[str, ...]
+    looks: tuple[bool, ...]          # per action: it looks at scene objects
+    objects_m: dict[str, tuple[float, float, float]]  # scene object -> where it is
+    style_names: tuple[str, ...]     # () for a runtime that animates no walk
+    start_m: tuple[tuple[float, float, float], ...]   # where the first agents start (the panel's camera)
+    backend: str
+    configs: str | None              # the config overlay the runtime was built with (the panel reads the body)
+
+    @classmethod
+    def of(cls, rt: Any, backend: str, configs: str | None = None) -> Description:
+        catalog, animation = rt.behaviour.catalog, rt.animation
+        styles = getattr(animation, "styles", None)
+        objects = getattr(animation, "objects", {})
+        return cls(rt.agents.n, tuple(rt.agents.presets), catalog.names, tuple(a.looks for a in catalog.actions),
+                   {k: tuple(map(float, v)) for k, v in objects.items()},
+                   styles.names if styles is not None else (),
+                   tuple(tuple(map(float, p)) for p in np.asarray(animation.root()[0])[:64]), backend,
+                   None if configs is None else str(configs))
+
+
+class Link(Protocol):
+    """How commands reach the loop's side."""
+
+    def call(self, command: Command, timeout_s: float) -> Any: ...
+
+    def send(self, command: Command) -> None: ...  # no answer wanted (stop, what the panel watches)
+
+
 def _unit(loc: Loc, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, Real) or not 0.0 <= value <= 1.0:
         raise Invalid(loc, f"must be a number in [0, 1], got {value!r}")
@@ -62,7 +97,7 @@ def _unit(loc: Loc, value: object) -> float:
 
 class Subscription:
     """One reader's trace lines, newest ``maxlen`` kept; ``get`` blocks up to ``timeout_s``. ``wake`` (optional)
-    is called on the loop's thread when a line arrives for a reader that had none waiting."""
+    is called when a line arrives for a reader that had none waiting."""
 
     def __init__(self, control: Control, maxlen: int, wake: Callable[[], None] | None) -> None:
         self._control, self._lines = control, collections.deque(maxlen=maxlen)
@@ -70,11 +105,11 @@ class Subscription:
         self._wake = wake
         self.dropped = 0
 
-    def put(self, line: dict[str, Any]) -> None:
+    def put(self, lines: list[dict[str, Any]]) -> None:
         with self._ready:
             first = not self._lines
-            self.dropped += len(self._lines) == self._lines.maxlen
-            self._lines.append(line)
+            self.dropped += max(len(self._lines) + len(lines) - self._lines.maxlen, 0)
+            self._lines.extend(lines)
             self._ready.notify()
         if first and self._wake is not None:
             self._wake()
@@ -93,71 +128,30 @@ class Subscription:
 
 
 class Control:
-    """Validated commands for ``rt`` from any thread, applied by the loop between ticks.
+    """Validated commands for a running runtime, from any thread."""
 
-    The loop runs ``rt.run(..., on_tick=control.drain, stop=control.stopping.is_set)``.
-    """
-
-    def __init__(self, rt: Runtime, backend_name: str, status: Callable[[], str] | None = None,
-                 styles_dir: Path | None = None, answer_timeout_s: float = 5.0) -> None:
-        self.rt, self.backend_name, self.status = rt, backend_name, status
+    def __init__(self, description: Description, link: Link, styles_dir: Path | None = None,
+                 answer_timeout_s: float = 5.0) -> None:
+        self.description, self._link = description, link
         self.styles_dir = styles_dir  # where saved styles go (None: saving is refused)
         self.stopping = threading.Event()
         self._timeout_s = answer_timeout_s
-        self._inbox: collections.deque[tuple[Callable[[], Any], Future[Any]]] = collections.deque()
         self._subscribers: list[Subscription] = []
         self._lock = threading.Lock()
-        self.actions = rt.behaviour.catalog.names
-        self.objects = rt.behaviour.sampler.environment
-        self.n_agents = rt.agents.n
-        styles = getattr(rt.animation, "styles", None)  # None: a runtime without a walk (no styles)
-        self.style_names: tuple[str, ...] = styles.names if styles is not None else ()
-        if rt.trace is not None:
-            self.watch(rt.trace)
+        self.actions, self.objects = description.actions, tuple(description.objects_m)
+        self.n_agents, self.style_names = description.n_agents, description.style_names
 
-    # -- the loop's side -----------------------------------------------------------------------------
-    def drain(self, rt: Runtime | None = None) -> None:
-        """Run every queued command (on the loop's thread, between ticks); an error goes to its caller."""
-        while self._inbox:
-            command, future = self._inbox.popleft()
-            if not future.set_running_or_notify_cancel():
-                continue  # its caller gave up waiting: it is not applied
-            try:
-                future.set_result(command())
-            except Exception as exc:  # noqa: BLE001 -- handed to the caller, who reports it
-                future.set_exception(exc)
-
-    def close(self) -> None:
-        """The loop has ended: refuse what is still queued."""
-        self.stopping.set()
-        while self._inbox:
-            _, future = self._inbox.popleft()
-            if future.set_running_or_notify_cancel():
-                future.set_exception(Stopped("the runtime has stopped"))
-
-    def watch(self, trace: TraceWriter) -> None:
-        """Hand every line ``trace`` writes to the subscribers."""
-        trace.listeners.append(self._publish)
-
-    def _publish(self, line: dict[str, Any]) -> None:
-        with self._lock:
-            for subscriber in self._subscribers:
-                subscriber.put(line)
-
-    # -- any thread ----------------------------------------------------------------------------------
-    def _call(self, command: Callable[[], Any]) -> Any:
-        """Queue ``command`` for the loop and wait for its result."""
+    def _call(self, command: Command) -> Any:
         if self.stopping.is_set():
             raise Stopped("the runtime is stopping: nothing more is applied")
-        future: Future[Any] = Future()
-        self._inbox.append((command, future))
-        try:
-            return future.result(self._timeout_s)
-        except FutureTimeout:
-            if future.cancel():
-                raise Stopped(f"the runtime did not take the command within {self._timeout_s:g} s; "
-                              "it was not applied") from None
-            return future.result()  # the loop took it just now: wait for it to finish
+        return self._link.call(command, self._timeout_s)
+
+    # -- trace lines --------------------------------------------------------------------------------
+    def publish(self, lines: list[dict[str, Any]]) -> None:
+        """The loop's side hands over the trace lines of a tick."""
+        with self._lock:
+            for subscriber in self._subscribers:
+                subscriber.put(lines)
 
     def subscribe(self, maxlen: int = 2000, wake: Callable[[], None] | None = None) -> Subscription:
         subscription = Subscription(self, maxlen, wake)
@@ -170,9 +164,15 @@ class Control:
             if subscription in self._subscribers:
                 self._subscribers.remove(subscription)
 
+    # -- commands -----------------------------------------------------------------------------------
     def stop(self) -> None:
         """End the run after the current tick (the body then eases to rest and, on a rig, torque goes off)."""
         self.stopping.set()
+        self._link.send(("stop",))
+
+    def watch(self, agents: set[int]) -> None:
+        """The agents a panel shows (an empty set: no panel is watching, send no frames)."""
+        self._link.send(("watch", tuple(sorted(agents))))
 
     def agent(self, agent: object, loc: Loc = ("agent",)) -> int:
         if isinstance(agent, bool) or not isinstance(agent, int | np.integer) or not 0 <= agent < self.n_agents:
@@ -181,8 +181,8 @@ class Control:
 
     def state(self, agents: Sequence[int] | None = None) -> dict[str, Any]:
         """Time, run statistics, the body's status and, per agent, its parameters, rates and actions."""
-        rows = range(self.n_agents) if agents is None else [self.agent(a) for a in agents]
-        return self._call(lambda: self._snapshot(rows))
+        rows = None if agents is None else tuple(self.agent(a) for a in agents)
+        return self._call(("state", rows))
 
     def update(self, agent: int, params: Mapping[str, object] | None = None, role: str | None = None,
                dominant: str | None = None, handedness: object = None) -> dict[str, Any]:
@@ -202,19 +202,7 @@ class Control:
         if dominant is not None and dominant not in HANDS:
             raise Invalid(("dominant",), f"no hand {dominant!r}; valid: {', '.join(HANDS)}")
         degree = None if handedness is None else _unit(("handedness",), handedness)
-
-        def apply() -> dict[str, Any]:
-            model = self.rt.agents
-            for name, value in values.items():
-                model.params[agent, COLUMN[name]] = value
-            if role is not None:
-                model.set(agent, "role", role)
-            if dominant is not None:
-                model.dominant_right[agent] = dominant == "right"
-            if degree is not None:
-                model.handedness[agent] = degree
-            return self._agent(agent, self.rt.rates_hz()[agent])
-        return self._call(apply)
+        return self._call(("update", agent, values, role, dominant, degree))
 
     def plan(self, agent: int, action: str, duration_s: object = None, hand: str | None = None,
              target: str | None = None) -> dict[str, Any]:
@@ -229,37 +217,24 @@ class Control:
         if hand is not None and hand not in HANDS:
             raise Invalid(("hand",), f"no hand {hand!r}; valid: {', '.join(HANDS)}")
         if target is not None:
-            looks = self.rt.behaviour.catalog.actions[self.actions.index(action)].looks
+            looks = self.description.looks[self.actions.index(action)]
             if not looks or target not in self.objects:
                 where = ("the scene has no objects" if not self.objects else
                          f"{action} looks at nothing" if not looks else f"the scene's: {', '.join(self.objects)}")
                 raise Invalid(("object",), f"{action} cannot look at {target!r}: {where}")
-
-        def apply() -> dict[str, Any]:
-            event = self.rt.plan(agent, action, None if duration_s is None else float(duration_s),
-                                 None if hand is None else HANDS[hand], target)
-            return self._par(event.par, self.rt.t_s)
-        return self._call(apply)
+        return self._call(("plan", agent, action, None if duration_s is None else float(duration_s), hand, target))
 
     def cancel(self, agent: int, par_id: object) -> None:
         """Withdraw a planned PAR that still waits; NotFound when it is not waiting (started, ended, unknown)."""
         agent = self.agent(agent)
         if isinstance(par_id, bool) or not isinstance(par_id, int):
             raise Invalid(("par",), f"must be a PAR id (an integer), got {par_id!r}")
+        self._call(("cancel", agent, par_id))
 
-        def apply() -> None:
-            waiting = next((p for p in self.rt.execution.pending[agent] if p.id == par_id), None)
-            if waiting is None or waiting.queue.value != "planned":
-                raise NotFound(("par",), f"agent {agent} has no pending planned action {par_id}: it started, "
-                                         "ended, was given up, or never was")
-            self.rt.cancel(agent, par_id)
-        self._call(apply)
-
-    # -- the style tuner -----------------------------------------------------------------------------
+    # -- the style tuner ----------------------------------------------------------------------------
     def style(self, name: str) -> dict[str, dict[str, float]]:
         """One style's 11 curves as {dof: {A, a, b, p, B}}."""
-        index = self._style_index(name)
-        curves = self._call(lambda: self._styles_now().curves[index].copy())
+        curves = self._call(("style", self._style_index(name)))["curves"]
         return {dof: dict(zip(CURVE, map(float, row))) for dof, row in zip(STYLE_DOFS, curves)}
 
     def tune(self, name: str, curves: Mapping[str, Mapping[str, object]]) -> dict[str, dict[str, float]]:
@@ -280,13 +255,7 @@ class Control:
                 if isinstance(value, bool) or not isinstance(value, Real) or not lo <= value <= hi:
                     raise Invalid(("curves", dof, key), f"must be a number in [{lo:g}, {hi:g}], got {value!r}")
                 changes.append((STYLE_DOFS.index(dof), CURVE.index(key), float(value)))
-
-        def apply() -> None:
-            table = self._styles_now().curves.copy()
-            for d, k, value in changes:
-                table[index, d, k] = value
-            self.rt.animation.set_curves(table)  # type: ignore[attr-defined]
-        self._call(apply)
+        self._call(("tune", index, tuple(changes)))
         return self.style(name)
 
     def save_style(self, name: str, as_name: str) -> Path:
@@ -297,11 +266,11 @@ class Control:
             raise Invalid(("as",), f"a style name is letters, digits, - and _ (at most 64), got {as_name!r}")
         if self.styles_dir is None:
             raise Invalid(("as",), "this server saves no styles: start amble serve with --styles-dir DIR")
-        styles = self._call(self._styles_now)
-        doc = {"gait": dict(zip(GAIT, styles.gait[index].round(6).tolist())),
-               "posture": dict(zip(POSTURE, styles.posture[index].round(6).tolist())),
-               "dofs": {dof: dict(zip(CURVE, row.round(6).tolist())) for dof, row in
-                        zip(STYLE_DOFS, styles.curves[index])}}
+        style = self._call(("style", index))
+        doc = {"gait": dict(zip(GAIT, np.round(style["gait"], 6).tolist())),
+               "posture": dict(zip(POSTURE, np.round(style["posture"], 6).tolist())),
+               "dofs": {dof: dict(zip(CURVE, np.round(row, 6).tolist())) for dof, row in
+                        zip(STYLE_DOFS, style["curves"])}}
         path = self.styles_dir / f"{as_name}.yaml"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(f"# walking style saved by amble serve from {name}\n" + yaml.safe_dump(doc, sort_keys=False))
@@ -313,42 +282,3 @@ class Control:
         if name not in self.style_names:
             raise Invalid(("style",), f"no style {name!r}; valid: {', '.join(self.style_names)}")
         return self.style_names.index(name)  # type: ignore[arg-type]
-
-    def _styles_now(self) -> Any:
-        return self.rt.animation.styles  # type: ignore[attr-defined]
-
-    # -- snapshots (on the loop's thread) ------------------------------------------------------------
-    def _snapshot(self, rows: Sequence[int] | range) -> dict[str, Any]:
-        rt = self.rt
-        rates = rt.rates_hz()
-        body: dict[str, Any] = {"name": self.backend_name}
-        if self.status is not None:
-            body["status"] = self.status()
-        return {"t_s": round(rt.t_s, 6), "rate_hz": 1.0 / rt.period_s, "ticks": rt.stats.ticks,
-                "overruns": rt.stats.overruns, "actions": list(self.actions), "objects": list(self.objects),
-                "backend": body, "agents": [self._agent(a, rates[a]) for a in rows]}
-
-    def _agent(self, agent: int, rates_hz: np.ndarray) -> dict[str, Any]:
-        model, execution, t_s = self.rt.agents, self.rt.execution, self.rt.t_s
-        params = model.params[agent]
-        role = next((r for r in ("speaking", "listening") if params[COLUMN[r]]), "walking")
-        return {"agent": agent, "preset": model.presets[agent],
-                "params": {name: round(float(params[COLUMN[name]]), 6) for name in SETTABLE},
-                "role": role, "dominant": "right" if model.dominant_right[agent] else "left",
-                "handedness": round(float(model.handedness[agent]), 6),
-                "rates_hz": dict(zip(self.actions, rates_hz.round(9).tolist())),
-                "running": [self._par(p, t_s) for p in execution.running[agent]],
-                "pending": [self._par(p, t_s) for p in execution.pending[agent]]}
-
-    def _par(self, par: PAR, t_s: float) -> dict[str, Any]:
-        out = {"par": par.id, "action": self.actions[par.action], "queue": par.queue.value,
-               "priority": round(par.priority, 4), "urgency": round(par.urgency_per_s * (t_s - par.queued_s), 4),
-               "queued_s": round(par.queued_s, 6), "duration_s": round(par.duration_s, 4)}
-        if par.granted:
-            out |= {"resources": labels(par.granted), "started_s": round(par.started_s, 6)}
-        else:
-            out |= {"resources": labels(par.alternatives[0]),
-                    "gives_up_in_s": round(par.queued_s + par.patience_s - t_s, 4)}
-        if par.objects:
-            out["objects"] = list(par.objects)
-        return out

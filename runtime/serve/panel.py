@@ -11,9 +11,10 @@
 - **Body**: the backend's status (on a rig: comm errors, lost joints, each joint's goal and measured
   angle), and one Stop button: the run ends, the body eases to rest, torque goes off.
 
-Every control goes through ``Control``, the API's validated path. The loop's thread only copies what
-the panel shows (``update``); a thread of the panel's own turns it into messages, so neither a browser
-nor the drawing ever holds up a tick. viser has no authentication: with a token, a browser sees the 3D
+Every control goes through ``Control``, the API's validated path. The panel runs in the servers'
+process (``runtime.serve.process``); the loop sends it frames of what it shows while a browser
+watches, and a thread of the panel's own turns the newest into messages, so neither a browser nor the
+drawing ever holds up a tick. viser has no authentication: with a token, a browser sees the 3D
 view but no control until it gives the token.
 """
 
@@ -27,7 +28,6 @@ import io
 import logging
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,20 +35,18 @@ import trimesh
 import viser
 from scipy.spatial.transform import Rotation
 
-from drivers.backend import LosesJoints
+from runtime.base import config
 from runtime.base.errors import AmbleError, InputError
 from runtime.behaviour.agent import ROLES
-from runtime.behaviour.resources import SINGLE, Resource, labels
+from runtime.behaviour.resources import SINGLE, Resource
 from runtime.behaviour.script import HANDS
 from runtime.body.style import CURVE, CURVE_RANGES, STYLE_DOFS
-from runtime.loop import Runtime
+from runtime.body.skeleton import load_body
 from sim.urdf import Shape, load_physique
-from .control import SETTABLE, Control
+from .control import SETTABLE, Control, Description
+from .loop_side import MAX_BODIES
 
-MAX_BODIES = 16       # agents drawn in the 3D view
 TIMELINE_S = 30.0     # the plan tab's timeline
-_FRAME_S = 1 / 20     # 3D view refresh
-_PANEL_S = 0.25       # controls, bars and tables refresh
 _CAMERA_OFFSET_M = np.array([3.0, -3.5, 1.4])  # from the agent followed: ahead and to its right
 _TOUCHED_S = 1.5      # a control the user moved is not overwritten for this long
 _RESOURCES = [r for r in SINGLE if r is not Resource.LEGS]
@@ -72,20 +70,6 @@ def _mesh(shape: Shape) -> trimesh.Trimesh:
     return mesh.apply_transform(pose)
 
 
-@dataclass
-class _Frame:
-    """What the loop hands the drawing thread: the bodies, and for each panel's agent its state."""
-
-    targets_rad: np.ndarray
-    root_m: np.ndarray
-    heading_rad: np.ndarray
-    run: dict[str, Any] = field(default_factory=dict)
-    agents: dict[int, dict[str, Any]] = field(default_factory=dict)
-    base_rates_hz: dict[int, np.ndarray] = field(default_factory=dict)
-    body: dict[str, Any] | None = None
-    recent: list[dict[str, Any]] = field(default_factory=list)
-
-
 class _View:
     """One browser's controls and what it has chosen."""
 
@@ -105,20 +89,24 @@ class _View:
 
 
 class Panel:
-    """The panel of one served runtime: ``start`` (bind), ``update`` each tick (loop thread), ``stop``."""
+    """The panel of one served runtime: ``start`` (bind), ``receive`` each frame the loop sends, ``stop``."""
 
-    def __init__(self, control: Control, rt: Runtime, host: str, port: int, token: str | None) -> None:
-        self.control, self.rt, self.host, self.port, self.token = control, rt, host, port, token
-        self.skeleton = getattr(rt.animation, "sk", None)  # None: a runtime without a body to draw
-        self.n_bodies = min(rt.agents.n, MAX_BODIES) if self.skeleton is not None else 0
+    def __init__(self, control: Control, description: Description, host: str, port: int,
+                 token: str | None) -> None:
+        self.control, self.description, self.host, self.port, self.token = control, description, host, port, token
+        self.skeleton = None  # None: a runtime that animates no body
+        if description.style_names:
+            with config.overlay(description.configs):
+                self.skeleton = load_body()
+                self._physique = load_physique(self.skeleton)
+        self.n_bodies = min(description.n_agents, MAX_BODIES) if self.skeleton is not None else 0
         self._views: dict[int, _View] = {}
         self._lock = threading.Lock()
         self._events = control.subscribe(maxlen=20000)
         self._recent: collections.deque[dict[str, Any]] = collections.deque()
-        self._frame: _Frame | None = None
+        self._frame: dict[str, Any] | None = None
         self._ready = threading.Event()
         self._closing = threading.Event()
-        self._next_frame_s = self._next_panel_s = 0.0
         self._meshes: list[tuple[int, Any]] = []  # (skeleton joint, batched mesh handle)
         self._names: list[Any] = []  # a label over each body
         self._head = self.skeleton.joint("head") if self.skeleton is not None else 0
@@ -151,61 +139,31 @@ class Panel:
                 self.server.stop()
             self.server = None
 
-    # -- the loop's side: copy, never draw ----------------------------------------------------------
-    def update(self, rt: Runtime) -> None:
-        now = time.monotonic()
-        if now < self._next_frame_s or not self._views:  # nobody watching: nothing to copy or draw
-            return
-        self._next_frame_s = now + _FRAME_S
-        root_m, heading_rad = rt.animation.root()
-        k = self.n_bodies
-        frame = _Frame(rt.targets_rad[:k].copy(), np.array(root_m[:k]), np.array(heading_rad[:k]))
-        if now >= self._next_panel_s:
-            self._next_panel_s = now + _PANEL_S
-            self._take_panel_state(rt, frame)
+    def receive(self, frame: dict[str, Any]) -> None:
+        """A frame from the loop (``loop_side.Executor``): drawn by the panel's thread, the newest only."""
         self._frame = frame
         self._ready.set()
 
-    def _take_panel_state(self, rt: Runtime, frame: _Frame) -> None:
+    def _watched(self) -> None:
+        """Tell the loop which agents the browsers show (none: it sends no frames)."""
         with self._lock:
-            wanted = {v.agent for v in self._views.values()}
-        for line in self._events.get(0.0):
-            self._recent.append(line)
-        while self._recent and self._recent[0].get("t", 0.0) < rt.t_s - TIMELINE_S:
-            self._recent.popleft()
-        frame.recent = list(self._recent)
-        frame.run = {"t_s": rt.t_s, "ticks": rt.stats.ticks, "overruns": rt.stats.overruns}
-        if wanted:
-            rates = rt.rates_hz()
-            for agent in wanted:
-                frame.agents[agent] = self.control._agent(agent, rates[agent])  # noqa: SLF001 -- the loop's thread
-                frame.base_rates_hz[agent] = rt.behaviour.base_rates_hz[agent].copy()
-        backend = rt.backend
-        if backend is not None:
-            body: dict[str, Any] = {"name": self.control.backend_name}
-            if self.control.status is not None:
-                body["status"] = self.control.status()
-            if isinstance(backend, LosesJoints):
-                body["lost"] = labels(backend.lost_resources())
-            goal = getattr(backend, "goal_rad", None)
-            if goal is not None and rt.measured_rad is not None:
-                body["joints"] = [(j.name, float(g), float(m)) for j, g, m in
-                                  zip(backend.joints, goal, rt.measured_rad[0])]
-            frame.body = body
+            agents = {v.agent for v in self._views.values()}
+        self.control.watch(agents)
 
     # -- the drawing thread -------------------------------------------------------------------------
     def _draw_loop(self) -> None:
-        drawn_panel = None
         while not self._closing.is_set():
             self._ready.wait(1.0)
             self._ready.clear()
-            frame = self._frame
+            frame, self._frame = self._frame, None
             if frame is None or self._closing.is_set():
                 continue
             try:
                 self._draw_bodies(frame)
-                if frame.run and frame is not drawn_panel:
-                    drawn_panel = frame
+                if "run" in frame:
+                    self._recent.extend(self._events.get(0.0))
+                    while self._recent and self._recent[0].get("t", 0.0) < frame["run"]["t_s"] - TIMELINE_S:
+                        self._recent.popleft()
                     with self._lock:
                         views = list(self._views.values())
                     for view in views:
@@ -216,18 +174,17 @@ class Panel:
     def _build_scene(self) -> None:
         scene = self.server.scene
         scene.configure_environment_map(hdri=None)  # the default map stalls the page for seconds
-        start = np.asarray(self.rt.animation.root()[0])[: max(self.n_bodies, 1)].mean(axis=0) \
-            if self.n_bodies else np.zeros(3)
+        start = np.asarray(self.description.start_m[: max(self.n_bodies, 1)]).mean(axis=0)
         self.server.initial_camera.look_at = start
         self.server.initial_camera.position = start + _CAMERA_OFFSET_M
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
         scene.add_grid("/ground", width=40.0, height=40.0, cell_size=1.0, section_size=5.0)
-        for name, at_m in getattr(self.rt.animation, "objects", {}).items():
+        for name, at_m in self.description.objects_m.items():
             scene.add_icosphere(f"/objects/{name}", radius=0.08, color=(230, 160, 40), position=tuple(at_m))
             scene.add_label(f"/objects/{name}/label", name, position=(0.0, 0.0, 0.12))
         if not self.n_bodies:
             return
-        physique = load_physique(self.skeleton)
+        physique = self._physique
         for joint, shapes in physique.shapes.items():
             j = self.skeleton.joint(joint)
             for s, shape in enumerate(shapes):
@@ -239,19 +196,20 @@ class Panel:
                     batched_positions=np.zeros((self.n_bodies, 3)),
                     batched_colors=(np.array(rgba[:3]) * 255).astype(np.uint8), lod="off",
                     receive_shadow=False)))  # self-shadowing stripes the low-poly shapes
-        self._names = [scene.add_label(f"/names/{k}", f"{k} {self.rt.agents.presets[k]}")
+        self._names = [scene.add_label(f"/names/{k}", f"{k} {self.description.presets[k]}")
                        for k in range(self.n_bodies)]
 
-    def _draw_bodies(self, frame: _Frame) -> None:
+    def _draw_bodies(self, frame: dict[str, Any]) -> None:
         if not self.n_bodies:
             return
-        rot, pos = self.skeleton.fk(frame.targets_rad, frame.root_m, frame.heading_rad)
+        root_m = frame["root_m"]
+        rot, pos = self.skeleton.fk(frame["targets_rad"], root_m, frame["heading_rad"])
         wxyz = Rotation.from_matrix(rot.reshape(-1, 3, 3)).as_quat(scalar_first=True).reshape(*rot.shape[:2], 4)
         with self._lock:
             views = list(self._views.values())
         for view in views:  # a camera following an agent keeps behind and beside it; unticked, it is the user's
             if view.handles["follow"].value and view.agent < self.n_bodies:
-                at = frame.root_m[view.agent] + (0.0, 0.0, -0.1)
+                at = root_m[view.agent] + (0.0, 0.0, -0.1)
                 with view.client.atomic():
                     view.client.camera.look_at, view.client.camera.position = at, at + _CAMERA_OFFSET_M
         with self.server.atomic():
@@ -282,6 +240,7 @@ class Panel:
     def _forget(self, client_id: int) -> None:
         with self._lock:
             self._views.pop(client_id, None)
+        self._watched()
 
     def _build(self, client: viser.ClientHandle) -> None:
         view, gui, h = _View(client), client.gui, {}
@@ -291,8 +250,8 @@ class Panel:
         stop.on_click(lambda _: (self.control.stop(), view.say("stopping", "the run ends after this tick")))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Agent"):
-            h["agent"] = gui.add_number("agent", 0, min=0, max=self.rt.agents.n - 1, step=1,
-                                        hint=f"0..{self.rt.agents.n - 1}")
+            last = self.description.n_agents - 1
+            h["agent"] = gui.add_number("agent", 0, min=0, max=last, step=1, hint=f"0..{last}")
             h["preset"] = gui.add_markdown("")
             h["follow"] = gui.add_checkbox("follow", initial_value=True, hint="the camera follows this agent (untick to move it yourself)")
             for name in SETTABLE:
@@ -333,8 +292,9 @@ class Panel:
 
         def on_agent(ev: Any) -> None:
             if ev.client is not None and isinstance(ev.target.value, (int, float)):
-                view.agent = int(min(max(ev.target.value, 0), self.rt.agents.n - 1))
+                view.agent = int(min(max(ev.target.value, 0), self.description.n_agents - 1))
                 view.touched.clear()
+                self._watched()
 
         def on_param(name: str) -> Any:
             def changed(ev: Any) -> None:
@@ -392,6 +352,7 @@ class Panel:
         self._show_style(view)
         with self._lock:
             self._views[client.client_id] = view
+        self._watched()
 
     def _show_style(self, view: _View) -> None:
         try:
@@ -402,11 +363,11 @@ class Panel:
             for key, value in row.items():
                 view.handles[dof, key].value = round(value, 4)
 
-    def _refresh(self, view: _View, frame: _Frame) -> None:
-        h, run = view.handles, frame.run
+    def _refresh(self, view: _View, frame: dict[str, Any]) -> None:
+        h, run, body = view.handles, frame["run"], frame["body"]
         h["status"].content = (f"**t = {run['t_s']:.1f} s** · {run['ticks']} ticks · {run['overruns']} overruns"
-                               + (f" · {frame.body['name']}" if frame.body else ""))
-        agent = frame.agents.get(view.agent)
+                               f" · {body['name']}")
+        agent = frame["agents"].get(view.agent)
         if agent is not None:
             h["preset"].content = f"preset **{agent['preset']}**"
             for name in SETTABLE:
@@ -415,16 +376,15 @@ class Panel:
             for name in ("role", "dominant", "handedness"):
                 if view.fresh(name):
                     h[name].value = agent[name]
-            h["rates"].content = _rate_bars(agent["rates_hz"], frame.base_rates_hz[view.agent])
+            h["rates"].content = _rate_bars(agent["rates_hz"], frame["base_rates_hz"][view.agent])
             h["queue"].content = _queue_table(agent)
             pending = tuple(f"{p['par']} {p['action']}" for p in agent["pending"] if p["queue"] == "planned")
             options = pending or ("none",)
             if tuple(h["pending"].options) != options:
                 h["pending"].options = options
-            h["timeline"].content = _timeline(frame.recent, view.agent, run["t_s"], self.control.actions)
-        if frame.body is not None:
-            faults = [e for e in frame.recent if e.get("event") == "fault"][-5:]
-            h["body"].content = _body_table(frame.body, faults)
+            h["timeline"].content = _timeline(list(self._recent), view.agent, run["t_s"], self.control.actions)
+        faults = [e for e in self._recent if e.get("event") == "fault"][-5:]
+        h["body"].content = _body_table(body, faults)
 
 
 # -- pictures as HTML (small, self-contained: no script runs in the page) --------------------------------

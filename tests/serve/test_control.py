@@ -14,16 +14,17 @@ from runtime.behaviour.agent import COLUMN
 from runtime.body.joints import limits
 from runtime.body.style import CURVE_RANGES, STYLE_DOFS
 from runtime.output.trace import TraceWriter
-from runtime.serve.control import Control, Invalid, Stopped
+from runtime.serve.control import Invalid, Stopped
+from runtime.serve.loop_side import in_process
 
 
-def _loop(rt: runtime.Runtime, control: Control, on_tick=None) -> threading.Thread:
+def _loop(rt: runtime.Runtime, executor, on_tick=None) -> threading.Thread:
     def ticks(r: runtime.Runtime) -> None:
-        control.drain()
+        executor.drain()
         if on_tick is not None:
             on_tick(r)
     thread = threading.Thread(target=rt.run, args=(math.inf,),
-                              kwargs={"realtime": False, "on_tick": ticks, "stop": control.stopping.is_set})
+                              kwargs={"realtime": False, "on_tick": ticks, "stop": executor.stopping.is_set})
     thread.start()
     return thread
 
@@ -32,7 +33,7 @@ def test_commands_change_the_runtime_only_between_ticks_and_whole() -> None:
     # Four clients set happy and sad to one value together. Emotions change only in drain (between ticks):
     # what a tick starts with is what the last drain left, and happy == sad always.
     rt = runtime.build("neutral", 3, seed=1, rate_hz=60, backend="record").open()
-    control = Control(rt, "record")
+    control, executor = in_process(rt, "record")
     cols = [COLUMN["happy"], COLUMN["sad"]]
     after_drain = rt.agents.params[0, cols].copy()
     outside: list[np.ndarray] = []
@@ -42,12 +43,12 @@ def test_commands_change_the_runtime_only_between_ticks_and_whole() -> None:
         nonlocal after_drain
         if not np.array_equal(r.agents.params[0, cols], after_drain):
             outside.append(r.agents.params[0, cols].copy())
-        control.drain()
+        executor.drain()
         after_drain = r.agents.params[0, cols].copy()
         assert after_drain[0] == after_drain[1]
         seen.add(float(after_drain[0]))
     thread = threading.Thread(target=rt.run, args=(math.inf,),
-                              kwargs={"realtime": False, "on_tick": between_ticks, "stop": control.stopping.is_set})
+                              kwargs={"realtime": False, "on_tick": between_ticks, "stop": executor.stopping.is_set})
     thread.start()
 
     def client(seed: int) -> None:
@@ -71,9 +72,9 @@ def test_commands_change_the_runtime_only_between_ticks_and_whole() -> None:
 def test_a_reader_that_never_reads_loses_its_oldest_lines_not_the_loops_time(tmp_path) -> None:
     rt = runtime.build("speaker", 50, seed=2, rate_hz=30, backend="record").open()
     rt.trace = TraceWriter(tmp_path / "t.jsonl", rt.header(2, "record"), rt.behaviour.catalog.names)
-    control = Control(rt, "record")
+    control, executor = in_process(rt, "record")
     stalled, reader = control.subscribe(maxlen=10), control.subscribe(maxlen=1_000_000)
-    rt.run(120.0, realtime=False, on_tick=control.drain)  # nobody reads during the run: it must finish
+    rt.run(120.0, realtime=False, on_tick=executor.drain)  # nobody reads during the run: it must finish
     lines = reader.get(0.0)
     assert len(lines) > 1000 and reader.dropped == 0 and stalled.dropped == len(lines) - 10
     assert stalled.get(0.0) == lines[-10:]  # the newest kept, in order
@@ -82,12 +83,13 @@ def test_a_reader_that_never_reads_loses_its_oldest_lines_not_the_loops_time(tmp
 
 def test_a_command_the_loop_never_took_is_not_applied_later() -> None:
     rt = runtime.build("neutral", 1, seed=3, rate_hz=30, backend="record").open()
-    control = Control(rt, "record", answer_timeout_s=0.05)
+    control, executor = in_process(rt, "record", answer_timeout_s=0.05)
     with pytest.raises(Stopped, match="not applied"):
         control.update(0, {"fear": 0.9})  # no loop runs: the caller gives up
-    control.drain()  # the loop comes back: the abandoned command stays undone
+    executor.drain()  # the loop comes back: the abandoned command stays undone
     assert rt.agents.params[0, COLUMN["fear"]] == 0.0
-    control.close()
+    executor.close()
+    control.stop()
     with pytest.raises(Stopped):
         control.update(0, {"fear": 0.9})
     rt.close()
@@ -106,21 +108,21 @@ def test_a_command_the_loop_never_took_is_not_applied_later() -> None:
 ])
 def test_every_bad_value_names_its_field_before_anything_is_queued(call, loc) -> None:
     rt = runtime.build("neutral", 2, seed=4, rate_hz=30, backend="record").open()
-    control = Control(rt, "record", answer_timeout_s=0.05)
+    control, executor = in_process(rt, "record", answer_timeout_s=0.05)
     with pytest.raises(Invalid) as refused:
         call(control)
     assert refused.value.loc == loc
-    assert not control._inbox  # noqa: SLF001 -- refused on the caller's thread: nothing reached the queue
+    assert not executor._inbox  # noqa: SLF001 -- refused on the caller's thread: nothing reached the queue
     rt.close()
 
 
 def test_extreme_styles_cannot_push_a_rig_past_its_joint_or_velocity_limits() -> None:
     # Every curve of every style as wide and fast as the tuner allows, on the emulated servo rig.
     rt = runtime.build("happy", 1, seed=5, rate_hz=50, backend="dynamixel", port="emulated").open()
-    control = Control(rt, "dynamixel")
+    control, executor = in_process(rt, "dynamixel")
     lo, hi, speed = limits(rt.backend.joints)
     goals = []
-    thread = _loop(rt, control, lambda r: goals.append(r.backend.goal_rad))
+    thread = _loop(rt, executor, lambda r: goals.append(r.backend.goal_rad))
     try:
         for style in ("happy", "neutral"):
             control.tune(style, {dof: {"A": CURVE_RANGES["A"][1], "a": CURVE_RANGES["a"][1],
