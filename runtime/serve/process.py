@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import multiprocessing
+import os
 import signal
 import threading
 import time
@@ -32,6 +33,7 @@ from runtime.base.errors import AmbleError, InputError
 from .control import Command, Control, Description, Stopped
 
 _START_S = 120.0  # for the servers' process to import its libraries and bind (a busy machine is slow)
+_NICE = 10        # the servers' process's lower CPU priority than the loop's
 _GRACE_S = 1.0    # a reply may come this long after a command's deadline (the loop refuses it past the deadline)
 
 
@@ -95,6 +97,7 @@ class PipeLink:
 def _servers(conn: Connection, description: Description, options: Options) -> None:
     """The servers' process: bind, say so, then carry the loop's messages until it says bye."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's to handle; this process ends after it
+    os.nice(_NICE)  # the loop comes first when both want the CPU
     from .api import ApiServer, app
 
     link = PipeLink(conn)
