@@ -7,6 +7,7 @@ import signal
 import time
 from pathlib import Path
 
+import httpx
 import pytest
 from websockets.sync.client import connect
 
@@ -240,3 +241,19 @@ def test_a_taken_port_is_refused_before_the_trace_is_touched(served: Served, tmp
     assert cli.main(["serve", "--http-port", port, "--no-panel", "--trace", str(trace)]) == 2
     assert "could not listen" in capsys.readouterr().err
     assert trace.read_text() == "earlier result\n"
+
+
+def test_the_servers_do_not_outlive_a_killed_loop(serve) -> None:
+    # The servers' process ends when the pipe to the loop closes, even when nothing could clean up (SIGKILL).
+    s = serve()
+    assert s.state()["t_s"] > 0
+    s.proc.send_signal(signal.SIGKILL)
+    s.proc.wait(30)
+
+    def answers(url: str) -> bool:
+        try:
+            httpx.get(url, timeout=2.0)
+        except httpx.TransportError:
+            return False
+        return True
+    assert _wait_for(lambda: not answers(s.urls["api"] + "/api/state") and not answers(s.urls["panel"] + "/"))
