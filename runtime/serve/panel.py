@@ -53,6 +53,12 @@ _RESOURCES = [r for r in SINGLE if r is not Resource.LEGS]
 _log = logging.getLogger("amble.panel")
 
 
+def _show(handle: Any, value: object) -> None:
+    """Show a value the runtime has; only a changed one is sent (a browser's input box is rewritten by each)."""
+    if handle.value != value:
+        handle.value = value
+
+
 def _quiet() -> contextlib.AbstractContextManager[object]:
     return contextlib.redirect_stdout(io.StringIO())  # viser prints banners even when not verbose
 
@@ -361,7 +367,7 @@ class Panel:
             return  # no walk: nothing to tune
         for dof, row in curves.items():
             for key, value in row.items():
-                view.handles[dof, key].value = round(value, 4)
+                _show(view.handles[dof, key], round(value, 2))
 
     def _refresh(self, view: _View, frame: dict[str, Any]) -> None:
         h, run, body = view.handles, frame["run"], frame["body"]
@@ -372,10 +378,10 @@ class Panel:
             h["preset"].content = f"preset **{agent['preset']}**"
             for name in SETTABLE:
                 if view.fresh(name):
-                    h[name].value = agent["params"][name]
+                    _show(h[name], round(agent["params"][name], 2))
             for name in ("role", "dominant", "handedness"):
                 if view.fresh(name):
-                    h[name].value = agent[name]
+                    _show(h[name], round(agent[name], 2) if name == "handedness" else agent[name])
             h["rates"].content = _rate_bars(agent["rates_hz"], frame["base_rates_hz"][view.agent])
             h["queue"].content = _queue_table(agent)
             pending = tuple(f"{p['par']} {p['action']}" for p in agent["pending"] if p["queue"] == "planned")
