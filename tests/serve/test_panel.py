@@ -8,6 +8,7 @@ installs it (.ci/run) and so fails instead of skipping.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -16,6 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from playwright.sync_api import Error as PlaywrightError
+from playwright.sync_api import sync_playwright
 from serving import ROOT, Served
 
 from runtime.output.trace import read_trace
@@ -31,8 +34,6 @@ def browser() -> Iterator:
         if os.environ.get("CI"):
             pytest.fail("CI must run the browser test: .ci/run installs Debian's chromium; it is missing")
         pytest.skip("the panel's browser test needs Chromium: apt-get install chromium (Debian), then make test")
-    from playwright.sync_api import sync_playwright
-
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
         yield browser
@@ -90,8 +91,12 @@ def test_a_slider_and_a_planned_action_from_the_panel_reach_the_runtime(serve, b
     assert yawn["duration_s"] == 20.0
 
     page.get_by_role("tab", name="Agent").click()
-    for close in page.locator(".mantine-Notification-closeButton").all():  # the picture without the toasts
-        close.click()
+    for _ in range(5):  # the picture without the toasts (they also close by themselves: best effort)
+        toasts = page.locator(".mantine-Notification-closeButton")
+        if not toasts.count():
+            break
+        with contextlib.suppress(PlaywrightError):
+            toasts.first.click(timeout=2000)
     time.sleep(1.0)  # let the 3D view draw a few frames for the picture
     ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACT))
