@@ -272,8 +272,13 @@ class Control:
                "dofs": {dof: dict(zip(CURVE, np.round(row, 6).tolist())) for dof, row in
                         zip(STYLE_DOFS, style["curves"])}}
         path = self.styles_dir / f"{as_name}.yaml"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(f"# walking style saved by amble serve from {name}\n" + yaml.safe_dump(doc, sort_keys=False))
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(f"# walking style saved by amble serve from {name}\n"
+                            + yaml.safe_dump(doc, sort_keys=False))
+        except OSError as exc:  # --styles-dir is a file, read-only, full, ...: the caller's words, not a 500
+            raise Invalid(("as",), f"cannot write {path} ({exc.strerror or exc}); start amble serve with a "
+                                   "--styles-dir you can write to") from None
         return path
 
     def _style_index(self, name: object) -> int:

@@ -138,3 +138,19 @@ def test_extreme_styles_cannot_push_a_rig_past_its_joint_or_velocity_limits() ->
     assert np.any(np.isclose(goals, lo) | np.isclose(goals, hi))  # the styles did push them to the limits
     steps = np.abs(np.diff(goals, axis=0))
     assert np.all(steps <= speed * rt.period_s + 1e-9)
+
+
+def test_a_style_that_cannot_be_written_is_refused_naming_the_field(tmp_path) -> None:
+    # --styles-dir under a file: the save is refused with the field and the reason, not an internal error.
+    (tmp_path / "a_file").write_text("")
+    rt = runtime.build("neutral", 1, seed=6, rate_hz=30, backend="record").open()
+    control, executor = in_process(rt, "record", styles_dir=tmp_path / "a_file" / "styles")
+    thread = _loop(rt, executor)
+    try:
+        with pytest.raises(Invalid, match="cannot write .*--styles-dir") as refused:
+            control.save_style("happy", "mine")
+        assert refused.value.loc == ("as",)
+    finally:
+        control.stop()
+        thread.join()
+        rt.close()
