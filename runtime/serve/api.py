@@ -24,6 +24,7 @@ import runtime
 from runtime.base.errors import InputError
 from .control import Control, Invalid, NotFound, Stopped
 
+MAX_BODY_BYTES = 1 << 20  # a declared Content-Length above this is refused (413) before the body is read
 _WS_POLL_S = 1.0  # how often an idle event stream checks that the run goes on
 
 
@@ -75,6 +76,9 @@ def app(control: Control, token: str | None = None) -> FastAPI:
 
     @api.middleware("http")
     async def check_token(request: Request, call_next: Any) -> Response:
+        declared = request.headers.get("content-length", "")
+        if declared.isdigit() and int(declared) > MAX_BODY_BYTES:  # the largest request, a style, is a few kB
+            return JSONResponse({"detail": f"a request body is at most {MAX_BODY_BYTES} bytes"}, status_code=413)
         if request.url.path.startswith("/api") and not allowed(presented(request.headers, request.query_params)):
             return JSONResponse({"detail": "a token is needed: Authorization: Bearer TOKEN or ?token=TOKEN "
                                            "(amble serve printed it)"}, status_code=401)
@@ -90,7 +94,12 @@ def app(control: Control, token: str | None = None) -> FastAPI:
 
     @api.get("/api/state", summary="time, run statistics, the body, and every agent (or those asked for)")
     def state(agent: list[int] | None = Query(None, description="only these agents")) -> dict[str, Any]:
-        return control.state(agent)
+        try:
+            return control.state(agent)
+        except Invalid as exc:  # the agents asked for are a query parameter here, not the path's
+            if exc.loc != ("agent",):
+                raise
+            return _problem(422, ["query", "agent"], exc.message)
 
     @api.patch("/api/agents/{agent}", summary="set an agent's parameters, role or handedness (all or none)")
     def patch_agent(agent: int, body: AgentPatch) -> dict[str, Any]:
