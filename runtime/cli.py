@@ -336,6 +336,10 @@ def _serve(args: argparse.Namespace) -> int:
     if signalled:
         print(f"amble: interrupted at {rt.t_s:.1f} s: wrote {args.trace}", file=sys.stderr)
         return 128 + signalled[0]
+    if executor.servers_lost:  # nobody asked the run to end: a script must not read it as a clean stop
+        print(f"amble: error: the servers' process ended at {rt.t_s:.1f} s, so the run stopped: wrote {args.trace}",
+              file=sys.stderr)
+        return 1
     return 0
 
 

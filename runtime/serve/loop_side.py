@@ -46,6 +46,7 @@ class Executor:
         self.rt, self.backend_name = rt, backend_name
         self.status = rt.backend.status if isinstance(rt.backend, Reports) else None
         self.stopping = threading.Event()
+        self.servers_lost = False  # the servers' process ended before the loop did (the run stopped for it)
         self.listeners: list[Callable[[list[dict[str, Any]]], None]] = []  # this process's readers of lines
         self._inbox: collections.deque[tuple[Command, Future[Any] | None]] = collections.deque()
         self._lines: list[dict[str, Any]] = []
@@ -117,6 +118,7 @@ class Executor:
         except (EOFError, OSError):
             _log.error("the servers' process ended: stopping the run")
             self._conn = None
+            self.servers_lost = True
             self.stopping.set()
 
     def _run_quietly(self, command: Command) -> None:

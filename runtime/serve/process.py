@@ -16,6 +16,7 @@ closes, so it never outlives the run.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import multiprocessing
 import os
@@ -114,9 +115,13 @@ def _servers(conn: Connection, description: Description, options: Options) -> No
                 started.append(panel)
                 ports[1] = panel.start()
         except AmbleError as exc:
-            conn.send(("failed", str(exc)))
+            with contextlib.suppress(OSError):  # the loop's process may be gone already
+                conn.send(("failed", str(exc)))
             return
-        conn.send(("ready", *ports))
+        try:
+            conn.send(("ready", *ports))
+        except OSError:  # the loop's process ended while the servers started (Ctrl-C, SIGTERM): end quietly
+            return
         panel = started[1] if len(started) > 1 else None
         while True:
             try:
