@@ -36,7 +36,7 @@ from runtime.behaviour.script import load_script
 from runtime.body.animation import Animation, BodyAnimation, TimedAnimation
 from runtime.body.motion import load_motions
 from runtime.body.skeleton import load_body
-from runtime.body.style import load_styles
+from runtime.body.style import load_styles, style_files
 from runtime.body.walk import load_walk
 from runtime.loop import Runtime
 
@@ -127,8 +127,9 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
             skeleton = load_body()
             start_m, heading_rad = world.placement(n) if world is not None else (None, None)
             presets = [loaded[i % len(loaded)] for i in range(n)]
-            styles = load_styles(tuple(name for p in loaded for name in p.styles.values()))
-            columns = np.array([[styles.names.index(p.styles.get(style, style)) for style in STYLES] for p in presets])
+            extra = tuple(name for p in loaded for name in p.styles.values())
+            styles, files = load_styles(extra), style_files(extra)
+            columns = np.array([[files.index(p.styles.get(style, style)) for style in STYLES] for p in presets])
             animation = BodyAnimation(skeleton, styles, load_motions(catalog, skeleton), catalog, agents, rng,
                                       objects=objects, start_m=start_m, heading_rad=heading_rad, walk=load_walk(),
                                       style_columns=columns)

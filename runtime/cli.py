@@ -7,6 +7,7 @@ import logging
 import math
 import os
 import signal
+import socket
 import sys
 import time
 import warnings
@@ -273,6 +274,10 @@ def _serve(args: argparse.Namespace) -> int:
     _check_run_options(args)
     token = check_exposure(args.host, args.token, (("--http-port", args.http_port),
                                                    ("--panel-port", args.panel_port)))
+    from runtime.output.files import check_writable
+    if Path(args.styles_dir).is_file():
+        raise InputError(f"--styles-dir {args.styles_dir}: is a file; give a folder for the saved styles")
+    check_writable(Path(args.styles_dir) / "style.yaml", "--styles-dir")  # the tuner saves there
     options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud)) if v is not None}
     rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
                observations=args.observations, script=args.script, individual=not args.identical,
@@ -299,7 +304,8 @@ def _serve(args: argparse.Namespace) -> int:
         rt.open()  # only now, with the servers listening and the body open, is the trace replaced
         rt.trace = TraceWriter(args.trace, rt.header(args.seed, args.backend), rt.behaviour.catalog.names)
         executor.watch(rt.trace)
-        shown = "localhost" if args.host == "127.0.0.1" else args.host
+        shown = {"127.0.0.1": "localhost", "0.0.0.0": socket.gethostname(), "::": socket.gethostname()}.get(
+            args.host, args.host)  # an address a browser can open
         if panel_port is not None:
             print(f"panel: http://{shown}:{panel_port}/", flush=True)
         print(f"api: http://{shown}:{api_port}/api/state (documented at http://{shown}:{api_port}/docs)", flush=True)

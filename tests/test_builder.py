@@ -62,6 +62,9 @@ def test_a_preset_may_name_a_style_of_its_own_for_an_emotion(tmp_path: Path) -> 
     cadence = (rt.animation.walk.phase - before) / rt.period_s
     sad = yaml.safe_load((ROOT / "configs" / "styles" / "sad.yaml").read_text())["gait"]["cadence_hz"]
     np.testing.assert_allclose(cadence, [2.2, sad], rtol=1e-4)
+    by_path = tmp_path / "agents" / "by_path.yaml"  # a saved style named by its path is named by its file's name
+    by_path.write_text(f"emotions: {{sad: 1.0}}\nstyles: {{sad: {tmp_path / 'styles' / 'sad_brisk.yaml'}}}\n")
+    assert runtime.build(str(by_path), backend=None).animation.styles.names[-1] == "sad_brisk"
     (tmp_path / "agents" / "typo.yaml").write_text("styles: {sad: sad_brsk}\n")
     with pytest.raises(ConfigError, match="sad_brsk.*sad_brisk"):
         runtime.build("typo", backend=None, configs=tmp_path)

@@ -85,10 +85,18 @@ def load_style(name_or_path: str | Path) -> Styles:
     return Styles(np.array([gait]), np.array([posture]), np.array([rows]), (Path(name_or_path).stem,))
 
 
+def style_files(extra: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The style files a run stacks, in order: STYLES, then each of ``extra`` (names or paths) once."""
+    return tuple(dict.fromkeys(STYLES + tuple(extra)))
+
+
 def load_styles(extra: tuple[str, ...] = ()) -> Styles:
     """Every style of STYLES (configs/styles/NAME.yaml, an overlay's first), then the ``extra`` styles that
-    presets name (a name or a path), stacked in that order."""
-    names = tuple(dict.fromkeys(STYLES + tuple(extra)))
-    styles = [load_style(name) for name in names]
+    presets name (a name or a path), stacked in ``style_files`` order. A style given by path is named by
+    its file's name (``out/styles/brisk.yaml``: ``brisk``) unless another style has that name."""
+    files = style_files(extra)
+    styles = [load_style(name) for name in files]
+    stems = [Path(f).stem for f in files]
+    names = tuple(stem if stems.count(stem) == 1 else f for f, stem in zip(files, stems))
     return Styles(np.concatenate([s.gait for s in styles]), np.concatenate([s.posture for s in styles]),
                   np.concatenate([s.curves for s in styles]), names)

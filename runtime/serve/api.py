@@ -15,8 +15,9 @@ import threading
 from typing import Any, Literal
 
 import uvicorn
-from fastapi import FastAPI, Query, Request, Response, WebSocket
+from fastapi import Depends, FastAPI, Query, Request, Response, WebSocket
 from fastapi.responses import JSONResponse
+from fastapi.security import HTTPBearer
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.websockets import WebSocketDisconnect
 
@@ -66,6 +67,8 @@ def app(control: Control, token: str | None = None) -> FastAPI:
     """The API of one served runtime."""
     api = FastAPI(title="amble", version=runtime.__version__,
                   description="A running amble runtime: its agents, their actions, their walk.")
+    # With a token, the docs page offers an Authorize button (the middleware below does the checking).
+    auth = [Depends(HTTPBearer(auto_error=False))] if token is not None else []
 
     def allowed(given: str | None) -> bool:
         return token is None or (given is not None and hmac.compare_digest(given.encode(), token.encode()))
@@ -92,7 +95,8 @@ def app(control: Control, token: str | None = None) -> FastAPI:
     async def stopped(_: Request, exc: Stopped) -> JSONResponse:
         return JSONResponse({"detail": str(exc)}, status_code=503)
 
-    @api.get("/api/state", summary="time, run statistics, the body, and every agent (or those asked for)")
+    @api.get("/api/state", summary="time, run statistics, the body, and every agent (or those asked for)",
+             dependencies=auth)
     def state(agent: list[int] | None = Query(None, description="only these agents")) -> dict[str, Any]:
         try:
             return control.state(agent)
@@ -101,32 +105,38 @@ def app(control: Control, token: str | None = None) -> FastAPI:
                 raise
             return _problem(422, ["query", "agent"], exc.message)
 
-    @api.patch("/api/agents/{agent}", summary="set an agent's parameters, role or handedness (all or none)")
+    @api.patch("/api/agents/{agent}", summary="set an agent's parameters, role or handedness (all or none)",
+               dependencies=auth)
     def patch_agent(agent: int, body: AgentPatch) -> dict[str, Any]:
         return control.update(agent, body.params, body.role, body.dominant, body.handedness)
 
-    @api.post("/api/agents/{agent}/plan", status_code=201, summary="queue a planned action; returns its PAR")
+    @api.post("/api/agents/{agent}/plan", status_code=201, summary="queue a planned action; returns its PAR",
+              dependencies=auth)
     def plan(agent: int, body: PlanRequest) -> dict[str, Any]:
         return control.plan(agent, body.action, body.duration_s, body.hand, body.object)
 
-    @api.delete("/api/agents/{agent}/plan/{par}", status_code=204, summary="cancel a planned action still pending")
+    @api.delete("/api/agents/{agent}/plan/{par}", status_code=204, summary="cancel a planned action still pending",
+                dependencies=auth)
     def cancel(agent: int, par: int) -> Response:
         control.cancel(agent, par)
         return Response(status_code=204)
 
-    @api.get("/api/styles/{style}", summary="one walking style's 11 curves {dof: {A, a, b, p, B}}")
+    @api.get("/api/styles/{style}", summary="one walking style's 11 curves {dof: {A, a, b, p, B}}",
+             dependencies=auth)
     def get_style(style: str) -> dict[str, Any]:
         return control.style(style)
 
-    @api.patch("/api/styles/{style}", summary="change curve parameters of a style, live")
+    @api.patch("/api/styles/{style}", summary="change curve parameters of a style, live", dependencies=auth)
     def patch_style(style: str, body: StylePatch) -> dict[str, Any]:
         return control.tune(style, body.curves)
 
-    @api.post("/api/styles/{style}/save", status_code=201, summary="save the style as it now is, as a new file")
+    @api.post("/api/styles/{style}/save", status_code=201, summary="save the style as it now is, as a new file",
+              dependencies=auth)
     def save_style(style: str, body: StyleSave) -> dict[str, Any]:
         return {"path": str(control.save_style(style, body.as_name))}
 
-    @api.post("/api/stop", status_code=202, summary="end the run: the body eases to rest, torque goes off")
+    @api.post("/api/stop", status_code=202, summary="end the run: the body eases to rest, torque goes off",
+              dependencies=auth)
     def stop() -> dict[str, Any]:
         control.stop()
         return {"stopping": True}

@@ -259,7 +259,8 @@ class Panel:
             last = self.description.n_agents - 1
             h["agent"] = gui.add_number("agent", 0, min=0, max=last, step=1, hint=f"0..{last}")
             h["preset"] = gui.add_markdown("")
-            h["follow"] = gui.add_checkbox("follow", initial_value=True, hint="the camera follows this agent (untick to move it yourself)")
+            h["follow"] = gui.add_checkbox("follow", initial_value=True,
+                                           hint="the camera follows this agent (untick to move it yourself)")
             for name in SETTABLE:
                 h[name] = gui.add_slider(name, min=0.0, max=1.0, step=0.01, initial_value=0.0)
             h["role"] = gui.add_dropdown("role", ROLES)

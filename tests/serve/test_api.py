@@ -186,6 +186,8 @@ def test_a_token_is_required_of_every_request_when_given(serve) -> None:
     with connect(s.ws_url + f"?token={token}", open_timeout=30) as ws:
         s.http.post("/api/agents/0/plan", json={"action": "yawn"})
         assert json.loads(ws.recv(timeout=30))["event"] in ("queued", "sampled", "started")
+    schemes = s.http.get("/openapi.json").json()["components"]["securitySchemes"]
+    assert [v["scheme"] for v in schemes.values()] == ["bearer"]  # the docs page's Authorize button
     code, out, err = s.stop()
     assert code == 0, err
 
@@ -232,6 +234,12 @@ def test_a_serve_mistake_is_one_message_and_exit_2(args: list[str], message: str
     assert cli.main(["serve", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_styles_dir_that_is_a_file_is_refused_before_anything_starts(tmp_path: Path, capsys) -> None:
+    (tmp_path / "taken").write_text("")
+    assert cli.main(["serve", "--styles-dir", str(tmp_path / "taken"), "--trace", str(tmp_path / "t.jsonl")]) == 2
+    assert "--styles-dir" in capsys.readouterr().err and not (tmp_path / "t.jsonl").exists()
 
 
 def test_a_taken_port_is_refused_before_the_trace_is_touched(served: Served, tmp_path: Path, capsys) -> None:
