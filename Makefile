@@ -33,7 +33,7 @@ demo: $(BASE)
 	$(BIN)/amble run --scene sidewalk --agents 6 --agent happy,sad,neutral,worried,angry,speaker --seconds 20 \
 		--seed 1 --render out/sidewalk.mp4 --trace out/sidewalk.jsonl --joints out/sidewalk.npz \
 		--plot out/keyframes.png --bvh out/speaker.bvh --view-agent 5
-	$(BIN)/amble report out/sidewalk.jsonl --timeline out/timeline.png
+	$(BIN)/amble report out/sidewalk.jsonl --timeline out/timeline.png --show-agents 0,1,3,5  # happy, sad, worried, speaker
 	@echo "demo outputs: out/sidewalk.mp4 (video) out/keyframes.png out/timeline.png" \
 		"out/sidewalk.jsonl (trace) out/sidewalk.npz (joints) out/speaker.bvh"
 
