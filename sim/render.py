@@ -106,6 +106,7 @@ class Renderer:
         self.size_px = size_px or backend.scene.camera.size_px  # type: ignore[attr-defined]
         self.camera = FollowCamera(backend.scene.camera, self.size_px)  # type: ignore[attr-defined]
         self.labels = labels
+        self.placed: list[tuple[float, float, float, float] | None] = []  # the last frame's label boxes
         self._font = None
 
     def frame(self, dt_s: float = 0.0) -> np.ndarray:
@@ -137,14 +138,44 @@ class Renderer:
         clip = points @ (np.array(view).reshape(4, 4) @ np.array(projection).reshape(4, 4))
         picture = Image.fromarray(image)
         draw = ImageDraw.Draw(picture)
+        wanted = []  # (depth, anchor u, v, text) of labels whose anchor is in view, nearest first
         for k, (x, y, _, w) in enumerate(clip):
             if w <= 0:
                 continue  # behind the camera
             u, v = (x / w + 1) / 2 * width, (1 - y / w) / 2 * height
             if 0 <= u < width and 0 <= v < height:
-                draw.text((u, v), self.labels[k % len(self.labels)], fill=(20, 20, 20), font=self._font, anchor="mb",
-                          stroke_width=2, stroke_fill=(250, 250, 250))
+                wanted.append((w, u, v, self.labels[k % len(self.labels)]))
+        wanted.sort()
+        texts = [t for *_, t in wanted]
+        sizes = [draw.textbbox((0, 0), t, font=self._font, anchor="mb", stroke_width=2) for t in texts]
+        self.placed = place_labels([(u, v) for _, u, v, _ in wanted], sizes)
+        for text, box, size in zip(texts, self.placed, sizes):
+            if box is not None:  # drawn at the anchor its box was placed for
+                draw.text((box[0] - size[0], box[3] - size[3]), text, fill=(20, 20, 20), font=self._font,
+                          anchor="mb", stroke_width=2, stroke_fill=(250, 250, 250))
         return np.asarray(picture)
+
+
+def place_labels(anchors_px: list[tuple[float, float]], sizes: list[tuple[float, float, float, float]],
+                 tries: int = 4) -> list[tuple[float, float, float, float] | None]:
+    """Boxes (left, top, right, bottom) for labels over their anchors, in the order given (the nearest
+    first): a label that would overlap one already placed moves up a line at a time, at most ``tries``
+    lines, and is left out (None) if it still overlaps. No two placed boxes overlap.
+
+    sizes: each label's box about its anchor (PIL's ``textbbox`` at (0, 0) with anchor "mb")."""
+    placed: list[tuple[float, float, float, float]] = []
+    out: list[tuple[float, float, float, float] | None] = []
+    for (u, v), (left, top, right, bottom) in zip(anchors_px, sizes):
+        line = bottom - top
+        for step in range(tries + 1):
+            box = (u + left, v + top - step * line, u + right, v + bottom - step * line)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed):
+                placed.append(box)
+                out.append(box)
+                break
+        else:
+            out.append(None)
+    return out
 
 
 class VideoWriter:

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import yourdfpy
 
 from drivers.conformance import check_backend
@@ -24,7 +26,7 @@ from runtime import build
 from runtime.base.errors import AmbleError
 from runtime.body.skeleton import load_body
 from sim.backend import SimBackend
-from sim.render import Renderer
+from sim.render import Renderer, place_labels
 from sim.scene import load_scene
 from sim.urdf import load_physique, puppet_urdf
 
@@ -294,3 +296,34 @@ def test_render_mistakes_are_one_line_errors(tmp_path: Path) -> None:
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2, (args, proc.stderr)
         assert message in proc.stderr and "Traceback" not in proc.stderr, (args, proc.stderr)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 640), st.floats(0, 480), st.integers(10, 120), st.integers(8, 20)),
+                max_size=40))
+def test_placed_labels_never_overlap(labels: list) -> None:
+    anchors = [(u, v) for u, v, _, _ in labels]
+    sizes = [(-w / 2, -h, w / 2, 0) for _, _, w, h in labels]
+    boxes = [b for b in place_labels(anchors, sizes) if b is not None]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    if labels:
+        assert place_labels(anchors[:1], sizes[:1])[0] is not None  # a lone label is always shown
+
+
+def test_the_labels_of_pedestrians_side_by_side_do_not_overlap_on_a_rendered_frame() -> None:
+    backend = SimBackend(scene="plain")
+    backend.open(DOFS, 3, 1 / 30)
+    try:
+        backend.set_root(np.array([[0.0, 0.0, 0.95], [0.25, 0.0, 0.95], [0.5, 0.3, 0.95]]), np.zeros(3))
+        backend.advance(1 / 30)
+        renderer = Renderer(backend, (640, 480), ["happy", "sad", "speaker"])
+        renderer.frame()
+    finally:
+        backend.close()
+    shown = [b for b in renderer.placed if b is not None]
+    assert len(shown) >= 2  # moved apart rather than dropped where there is room
+    for i, a in enumerate(shown):
+        for b in shown[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
