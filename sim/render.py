@@ -57,6 +57,10 @@ class FollowCamera:
         self.aspect = size_px[0] / size_px[1]
         self.target_m: np.ndarray | None = None
         self.distance_m = camera.distance_m[0]
+        # The farthest a person may be from the eye and still stand min_figure_px tall in the frame.
+        tan_half_v = math.tan(math.radians(camera.fov_deg) / 2)
+        self.figure_distance_m = (size_px[1] * _PERSON_M / (2 * tan_half_v * camera.min_figure_px)
+                                  if camera.min_figure_px else math.inf)
 
     def update(self, roots_m: np.ndarray, headings_rad: np.ndarray, dt_s: float) -> None:
         """roots_m: (n, 3) pedestrians' positions, headings_rad: (n,); dt_s since the last update."""
@@ -76,7 +80,10 @@ class FollowCamera:
         offset = xy - centre[:2]
         needed = max(float(np.max((np.abs(offset @ right) + cam.margin_m) / math.tan(half_h) + offset @ toward)),
                      (_PERSON_M / 2 + cam.margin_m) / math.tan(half_v))
-        distance = float(np.clip(needed, *cam.distance_m))
+        # No farther than keeps the farthest followed pedestrian min_figure_px tall (its depth is the distance
+        # less its offset toward the eye).
+        farthest = self.figure_distance_m + float(np.min(offset @ toward))
+        distance = float(np.clip(needed, cam.distance_m[0], max(min(farthest, cam.distance_m[1]), cam.distance_m[0])))
         if self.target_m is None or cam.smoothing_s <= 0:
             self.target_m, self.distance_m = centre, distance
         else:

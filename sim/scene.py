@@ -43,6 +43,7 @@ class Camera:
     fov_deg: float            # vertical field of view
     smoothing_s: float        # time constant of the camera's following (0: rigid)
     follow_heading_rad: float | None  # follow the pedestrians heading within 90 degrees of this; None: all
+    min_figure_px: float = 0.0  # the camera comes no farther than keeps a person at the target this tall (0: any)
 
 
 @dataclass(frozen=True)
@@ -114,7 +115,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
 
 def _camera(node: Node) -> Camera:
     node.mapping(allowed=("fps", "size", "azimuth_deg", "elevation_deg", "distance_m", "margin_m",
-                          "target_height_m", "fov_deg", "smoothing_s", "follow_heading_deg"))
+                          "target_height_m", "fov_deg", "smoothing_s", "follow_heading_deg", "min_figure_px"))
     size = node["size"].seq()
     if len(size) != 2:
         raise node["size"].error("[width, height] in pixels")
@@ -129,7 +130,8 @@ def _camera(node: Node) -> Camera:
         target_height_m=node["target_height_m"].number(-10.0, 10.0), fov_deg=node["fov_deg"].number(5.0, 150.0),
         smoothing_s=node["smoothing_s"].number(0.0, 60.0),
         follow_heading_rad=float(np.radians(node["follow_heading_deg"].number(-360.0, 360.0)))
-        if node.has("follow_heading_deg") else None)
+        if node.has("follow_heading_deg") else None,
+        min_figure_px=node["min_figure_px"].number(0.0, 4096.0) if node.has("min_figure_px") else 0.0)
 
 
 _TILE_M = 6.0  # ER_TINY_RENDERER slows down badly on triangles far larger than the view: big boxes go in tiles

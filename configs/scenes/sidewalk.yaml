@@ -76,3 +76,5 @@ camera:                       # follows the pedestrians walking +x (the group); 
   fov_deg: 40                 # vertical
   smoothing_s: 0.4            # the camera eases after the group with this time constant
   follow_heading_deg: 0       # follow the pedestrians heading within 90 degrees of this (omit: all of them)
+  min_figure_px: 150          # no farther than keeps the farthest of them this tall as a 1.8 m person (a walking
+                              # puppet measures about 12% less: 130 px or more); some ahead may leave the shot

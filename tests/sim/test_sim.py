@@ -327,3 +327,31 @@ def test_the_labels_of_pedestrians_side_by_side_do_not_overlap_on_a_rendered_fra
     for i, a in enumerate(shown):
         for b in shown[i + 1:]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+
+
+def test_the_sidewalk_camera_keeps_the_pedestrians_it_follows_readable() -> None:
+    # At 640x480, every pedestrian the camera follows that is wholly in the shot stands 120 px or taller,
+    # measured on rendered frames (pybullet's segmentation mask of each puppet) at 5, 10, 15 and 20 s.
+    rt = build("happy,sad,neutral,worried,angry,speaker", 6, seed=1, scene="sidewalk", backend="sim").open()
+    heights = []
+    try:
+        renderer = Renderer(rt.backend, (640, 480))
+        for _ in range(4):
+            for _ in range(150):
+                rt.tick()
+            renderer.frame(dt_s=10.0)  # the camera settled on where the group is
+            view, projection = renderer.camera.matrices()
+            *_, seg = pb.getCameraImage(640, 480, view, projection, renderer=pb.ER_TINY_RENDERER,
+                                        physicsClientId=rt.backend.client)
+            seg = np.reshape(np.asarray(seg), (480, 640))
+            body_of = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)
+            followed = np.cos(rt.backend.headings_rad()) > 0
+            for k, body in enumerate(rt.backend.bodies):
+                rows, cols = np.nonzero(body_of == body)
+                whole = len(rows) and rows.min() > 0 and rows.max() < 479 and cols.min() > 0 and cols.max() < 639
+                if followed[k] and whole:
+                    heights.append(int(rows.max() - rows.min()))
+    finally:
+        rt.close()
+    assert len(heights) >= 8, heights  # most of the followed group stays in the shot
+    assert min(heights) >= 120, heights
