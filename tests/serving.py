@@ -9,11 +9,9 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import pytest  # noqa: F401
 
 ROOT = Path(__file__).resolve().parents[1]
 _START_S = 120.0  # generous: a busy machine imports pybullet and FastAPI slowly; not a timing assertion
