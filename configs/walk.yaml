@@ -28,7 +28,9 @@ posture_rad:
 # (Runtime.steer, a scene's crowd navigation). Left unset, an agent walks at its style's
 # own pace (cadence x step length) straight ahead.
 steering:
-  acceleration_m_s2: 0.7   # m/s^2; how fast the walking speed follows the desired speed
+  acceleration_m_s2: 0.7   # m/s^2; how fast the walking speed rises to the desired speed
+  deceleration_m_s2: 2.0   # m/s^2; how fast it falls to it: a pedestrian brakes within a step or two,
+                           # so one that follows a crowd's navigation stops short of the person ahead
   max_speed_m_s: 2.0       # m/s; a faster request is clamped
   max_turn_rad_s: 1.2      # rad/s; a faster turn request is clamped
   cadence_exponent: 0.5    # cadence = style cadence * (speed / style speed) ** exponent; the

@@ -123,9 +123,15 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
         objects = world.objects_m if world is not None else {}
         behaviour = Behaviour.of(catalog, distribution, modulation, n, rng, individual, tuple(objects))
         animation: Animation = TimedAnimation(n)
+        navigation = None
         if animate:
             skeleton = load_body()
             start_m, heading_rad = world.placement(n) if world is not None else (None, None)
+            if world is not None and world.crowd is not None:  # a crowd navigates the walks (sim.crowd)
+                from sim.crowd import Crowd
+
+                navigation = Crowd(world.crowd, n, world.slots_m, world.slot_heading_rad)
+                start_m, heading_rad = navigation.placement(rng)
             presets = [loaded[i % len(loaded)] for i in range(n)]
             extra = tuple(name for p in loaded for name in p.styles.values())
             styles, files = load_styles(extra), style_files(extra)
@@ -145,7 +151,7 @@ def build(presets: Name | Sequence[Name] = "neutral", n_agents: int | None = Non
         else:
             raise InputError(f"backend: expected a name ({', '.join(sorted(registry.BACKENDS))}) or an object with "
                              f"the Backend protocol (drivers.backend.Backend), got {_not_a_backend(backend)}")
-    return Runtime(agents, behaviour, animation, rng, rate_hz, backend=body, script=planned)
+    return Runtime(agents, behaviour, animation, rng, rate_hz, backend=body, script=planned, navigation=navigation)
 
 
 def _not_a_backend(thing: object) -> str:

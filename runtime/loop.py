@@ -35,6 +35,7 @@ from runtime.behaviour.par import Event, EventKind, QueueName
 from runtime.behaviour.resources import Resource
 from runtime.behaviour.script import PlannedAction
 from runtime.body.animation import Animation
+from runtime.body.navigation import Navigation, Steering
 from runtime.output.samples import JointRecorder
 from runtime.output.trace import TraceWriter
 
@@ -60,7 +61,8 @@ class Runtime:
     """
 
     def __init__(self, agents: AgentModel, behaviour: Behaviour, animation: Animation, rng: np.random.Generator,
-                 rate_hz: float, *, backend: Backend | None = None, script: Sequence[PlannedAction] = ()) -> None:
+                 rate_hz: float, *, backend: Backend | None = None, script: Sequence[PlannedAction] = (),
+                 navigation: Navigation | None = None) -> None:
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, Real) or not 0 < rate_hz < float("inf"):
             raise AmbleError(f"tick rate must be a positive number, got {rate_hz!r} Hz")
         self.agents, self.behaviour, self.animation, self.rng = agents, behaviour, animation, rng
@@ -77,6 +79,9 @@ class Runtime:
         self.measured_rad: np.ndarray | None = None  # the body's joints as it last read them (its own joints)
         self._lost = Resource(0)  # resources of body joints that are quarantined or faulted
         self._script = list(script)
+        self.navigation = navigation  # a crowd's: steers the walks, and brings newcomers into slots of who left
+        self.person = np.arange(agents.n)  # (n_agents,) the person in each slot, numbered as they come in
+        self._people = agents.n
         self._k = 0
         self._open = False
 
@@ -85,12 +90,20 @@ class Runtime:
         """Open the backend for the animation's joints (no-op without a backend)."""
         if self.backend is not None and not self._open:
             self.backend.open(self.animation.joints, self.agents.n, self.period_s)
+        if self.navigation is not None and not self._open:
+            try:
+                self.navigation.open(self.period_s, self.animation.root()[0][:, :2], self.animation.root()[1])
+            except BaseException:
+                self.close()
+                raise
         self._open = True
         return self
 
     def close(self) -> None:
         """Close the backend (leaving the body safe) and the trace; safe to call twice."""
         try:
+            if self.navigation is not None:
+                self.navigation.close()
             if self.backend is not None and self._open:
                 self.backend.close()
         finally:
@@ -221,9 +234,11 @@ class Runtime:
         self._k += steps
         dt_s, t_s = steps * self.period_s, self.t_s
         actions = self.behaviour.catalog.actions
+        events: list[Event] = []
+        if self.navigation is not None:
+            self._navigate(dt_s, t_s, steps, events)
         self.agents.update(dt_s)
         rates = self.rates_hz()
-        events: list[Event] = []
         for par in self.behaviour.sampler.sample(rates, dt_s, t_s, self.rng, self.agents.dominant_right,
                                                  self.agents.handedness):
             events.append(Event(t_s, EventKind.SAMPLED, par))
@@ -257,6 +272,30 @@ class Runtime:
         if self.trace is not None:
             self.trace.events(events)
         return events
+
+    def _navigate(self, dt_s: float, t_s: float, steps: int, events: list[Event]) -> None:
+        """The crowd's tick: who left, who came in (a new person, drawn afresh, in the slot: its PARs
+        cancelled, its body standing at the entrance), then every walk steered after the navigation."""
+        if self._k == steps and self.trace is not None:  # the first tick: the first people came in at 0
+            root, heading = self.animation.root()
+            for agent in range(self.agents.n):
+                self.trace.person(0.0, agent, int(self.person[agent]), "entered", root[agent, :2],
+                                  float(heading[agent]), self.agents.describe(agent))
+        root, heading = self.animation.root()
+        nav: Steering = self.navigation.step(dt_s, root[:, :2], heading, self.animation.pace_m_s(), self.rng)
+        for agent in nav.left:
+            if self.trace is not None:
+                self.trace.person(t_s, agent, int(self.person[agent]), "left", root[agent, :2], None, None)
+        for c in nav.entered:
+            events += self.execution.clear(c.agent, t_s)
+            self.animation.place(c.agent, c.at_m, c.heading_rad)
+            self.agents.replace(c.agent, c.preset, self.rng)
+            self.behaviour.redraw(c.agent, self.rng)
+            self.person[c.agent], self._people = self._people, self._people + 1
+            if self.trace is not None:
+                self.trace.person(t_s, c.agent, int(self.person[c.agent]), "entered", c.at_m, c.heading_rad,
+                                  self.agents.describe(c.agent))
+        self.animation.steer(slice(None), nav.speed_m_s, nav.turn_rad_s)
 
     def _body_faults(self, body: LosesJoints, t_s: float) -> None:
         """A body that can lose joints (a servo rig) says which resources they serve: stop granting

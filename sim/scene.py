@@ -18,6 +18,8 @@ import numpy as np
 from runtime.base import config
 from runtime.base.config import Node
 
+from .crowd import CrowdConfig, load_crowd
+
 RGBA = tuple[float, float, float, float]
 
 
@@ -58,6 +60,7 @@ class Scene:
     clothes: tuple[dict[str, RGBA], ...]
     camera: Camera
     physics_hz: float | None          # overrides the physique's step rate when given (crowds trade it for speed)
+    crowd: CrowdConfig | None = None  # navigation and flow of the pedestrians (sim.crowd); None: they walk on
 
     def placement(self, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
         """Start positions (n, 3) m (z 0: the walk sets the height) and headings (n,) rad."""
@@ -75,7 +78,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
     """Read a scene config; ConfigError names any bad value."""
     path = config.resolve("scenes", name_or_path)
     root = config.load(path)
-    root.mapping(allowed=("ground", "strips", "objects", "pedestrians", "camera", "physics_hz"))
+    root.mapping(allowed=("ground", "strips", "objects", "pedestrians", "crowd", "camera", "physics_hz"))
     ground = root["ground"]
     ground.mapping(allowed=("size", "color"))
     size = ground["size"].numbers(2, 1.0, 10000.0)
@@ -110,7 +113,8 @@ def load_scene(name_or_path: str | Path) -> Scene:
                     for outfit in walkers.get("clothes", []).seq())
     physics = root["physics_hz"].number(30.0, 10000.0) if root.has("physics_hz") else None
     return Scene(path.stem, ground_box, tuple(boxes), objects, np.array(slots), np.array(headings),
-                 walkers["repeat_back_m"].number(0.0, 100.0), clothes, _camera(root["camera"]), physics)
+                 walkers["repeat_back_m"].number(0.0, 100.0), clothes, _camera(root["camera"]), physics,
+                 load_crowd(root["crowd"]) if root.has("crowd") else None)
 
 
 def _camera(node: Node) -> Camera:

@@ -65,6 +65,37 @@ pedestrians:                  # one start slot per pedestrian, in agent order: [
     - {shirt: [0.92, 0.92, 0.90], trousers: [0.30, 0.30, 0.55], skin: [0.45, 0.32, 0.24]}
     - {shirt: [0.55, 0.35, 0.65], trousers: [0.22, 0.22, 0.22], hair: [0.75, 0.70, 0.60]}
 
+crowd:                        # the pedestrians' navigation (JuPedSim) and their flow along the walkway
+  model: anticipation_velocity  # JuPedSim's collision-free anticipation velocity model (Xu et al. 2021), or
+                              # collision_free_speed (Tordeux et al. 2016); measured with 20 pedestrians over
+                              # 60 s: the bodies kept 0.49 m apart (anticipation) against 0.34 m
+  walkable: [[-30.0, -1.95], [30.0, -1.95], [30.0, 1.95], [-30.0, 1.95]]   # polygon [x, y] m: the walkway
+  radius_m: 0.3               # m; the room each pedestrian keeps around its centre (shoulders and a margin
+                              # for the body's lag behind its navigation)
+  time_gap_s: 1.06            # s; how far behind the person ahead one keeps walking (JuPedSim's default)
+  clearance_m: 0.8            # m; a newcomer (and a first person) appears no closer than 2 radii + this to
+                              # anyone, so the bodies have room to follow their navigation apart
+  ends:                       # where people come in (on the `enter` segment) and leave (in the `exit` polygon);
+                              # a newcomer comes in at an end by `share` and leaves at another. The crowd keeps
+                              # --agents people on the walkway: one who leaves is replaced at once, where there
+                              # is room, by a newcomer drawn from `mix`
+    west:
+      enter: [[-28.0, -1.5], [-28.0, 1.5]]
+      exit: [[-30.0, -1.95], [-28.6, -1.95], [-28.6, 1.95], [-30.0, 1.95]]
+      share: 1.0
+    east:
+      enter: [[28.0, -1.5], [28.0, 1.5]]
+      exit: [[28.6, -1.95], [30.0, -1.95], [30.0, 1.95], [28.6, 1.95]]
+      share: 1.0
+  mix: {neutral: 3, happy: 1, sad: 1, worried: 1, angry: 1, tired: 1, bored: 1, speaker: 1, listener: 1}
+                              # newcomers' presets by weight (configs/agents/); the first people are --agent's
+  follow:                     # how each body's walk is steered after its JuPedSim agent
+    position_gain_s: 0.6      # s; a body d m behind walks d / this m/s faster (ahead: slower)
+    aim_ahead_s: 0.8          # s; it heads for where its agent will be this much later
+    turn_time_s: 0.4          # s; a heading error of e rad asks for a turn of e / this rad/s
+    lead_m: 0.2               # m; the agent walks at its body's pace while at most this far ahead of it,
+    hold_m: 0.4               # m; slowing to a stop over this much more (so the two stay together)
+
 camera:                       # follows the pedestrians walking +x (the group); the oncoming ones pass through
   fps: 15                     # video frames per second (below the control rate keeps rendering cheap)
   size: [640, 480]            # pixels, unless --render-size is given

@@ -161,14 +161,33 @@ class AgentModel:
         degree = np.zeros(n)
         # Draw per preset, vectorised over its agents, in order of first appearance (not by name: two files
         # may share a name; not in set order, which changes from run to run).
+        model = cls(params, dominant_right, degree, physiology, [p.name for p in presets])
         for preset in {id(p): p for p in presets}.values():
-            rows = np.array([i for i, p in enumerate(presets) if p is preset])
-            for key, node in preset.values.items():
-                params[rows, COLUMN[key]] = _draw(node, rng, len(rows))
-            _set_role(params, rows, _draw_choice(preset.role, ROLES, rng, len(rows)))
-            dominant_right[rows] = _draw_choice(preset.dominant, ("left", "right"), rng, len(rows)) == "right"
-            degree[rows] = _draw(preset.degree, rng, len(rows))
-        return cls(params, dominant_right, degree, physiology, [p.name for p in presets])
+            model._draw_rows(np.array([i for i, p in enumerate(presets) if p is preset]), preset, rng)
+        return model
+
+    def _draw_rows(self, rows: np.ndarray, preset: Preset, rng: np.random.Generator) -> None:
+        """Draw the parameters, role and handedness of ``rows`` (agent numbers) from ``preset``."""
+        self.params[rows] = 0.0
+        for key, node in preset.values.items():
+            self.params[rows, COLUMN[key]] = _draw(node, rng, len(rows))
+        _set_role(self.params, rows, _draw_choice(preset.role, ROLES, rng, len(rows)))
+        self.dominant_right[rows] = _draw_choice(preset.dominant, ("left", "right"), rng, len(rows)) == "right"
+        self.handedness[rows] = _draw(preset.degree, rng, len(rows))
+
+    def replace(self, agent: int, preset: Preset, rng: np.random.Generator) -> None:
+        """A new person in ``agent``'s slot (a crowd's newcomer): everything drawn afresh from ``preset``."""
+        self._draw_rows(np.array([agent]), preset, rng)
+        self.presets[agent] = preset.name
+
+    def describe(self, agent: int) -> dict[str, object]:
+        """One agent as the trace and the API show it: preset, parameters, role, dominant hand, handedness."""
+        row = self.params[agent]
+        role = "speaking" if row[COLUMN["speaking"]] else "listening" if row[COLUMN["listening"]] else "walking"
+        return {"preset": self.presets[agent],
+                "params": {name: round(float(row[COLUMN[name]]), 4) for name in EMOTIONS + PHYSIOLOGY},
+                "role": role, "dominant": "right" if self.dominant_right[agent] else "left",
+                "handedness": round(float(self.handedness[agent]), 4)}
 
     @property
     def n(self) -> int:

@@ -58,6 +58,15 @@ class ActionExecution:
         self._dirty.add(agent)  # what it reserved may now start
         return Event(t_s, EventKind.CANCELLED, par)
 
+    def clear(self, agent: int, t_s: float) -> list[Event]:
+        """Withdraw everything of ``agent``, waiting or running (its person left): all its resources are
+        free again. The animation drops the running ones."""
+        gone = self.pending[agent] + self.running[agent]
+        self.pending[agent], self.running[agent] = [], []
+        self.free[agent] = int(_BODY)
+        self._dirty.add(agent)
+        return [Event(t_s, EventKind.CANCELLED, par) for par in gone]
+
     def disable(self, agent: int, resources: Resource) -> None:
         """Stop granting ``resources`` to ``agent`` (a lost joint); running actions keep theirs."""
         self.disabled[agent] |= int(resources)

@@ -26,13 +26,18 @@ class Behaviour:
     modulation: Modulation
     base_rates_hz: np.ndarray     # (n_agents, n_actions) each agent's own observed rates, events/s
     sampler: StochasticBehavior   # knows the names of the objects looking actions may target
+    individual: bool = True       # base rates drawn per agent (between-subject dispersion)
 
     @classmethod
     def of(cls, catalog: Catalog, distribution: Distribution, modulation: Modulation, n_agents: int,
            rng: np.random.Generator, individual: bool = True, look_targets: Sequence[str] = ()) -> Behaviour:
         """Draw each agent's base rates (between-subject dispersion unless ``individual`` is False)."""
         return cls(catalog, distribution, modulation, distribution.individual_rates(n_agents, rng, individual),
-                   StochasticBehavior(catalog, distribution, look_targets))
+                   StochasticBehavior(catalog, distribution, look_targets), individual)
+
+    def redraw(self, agent: int, rng: np.random.Generator) -> None:
+        """A new person in ``agent``'s slot draws base rates of its own."""
+        self.base_rates_hz[agent] = self.distribution.individual_rates(1, rng, self.individual)[0]
 
     def rates_hz(self, params: np.ndarray) -> np.ndarray:
         """Modulated rates (n_agents, n_actions), events/s, for the agents' parameters (n_agents, n_params)."""

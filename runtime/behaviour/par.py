@@ -25,7 +25,7 @@ class EventKind(enum.Enum):
     STARTED = "started"
     FINISHED = "finished"
     GAVE_UP = "gave_up"
-    CANCELLED = "cancelled"  # a planned PAR withdrawn while it waited (amble serve)
+    CANCELLED = "cancelled"  # withdrawn: a planned PAR while it waited (amble serve), or any of a person who left
 
 
 @dataclass(slots=True, eq=False)

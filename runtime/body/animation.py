@@ -58,6 +58,12 @@ class Animation(Protocol):
               turn_rad_s: float | np.ndarray | None) -> None:
         """Desired walking speed (m/s; NaN: the style's pace; 0: stand) and turn rate (rad/s) of some agents."""
 
+    def pace_m_s(self) -> np.ndarray:
+        """Each agent's own walking pace (n_agents,) m/s."""
+
+    def place(self, agent: int, at_xy: np.ndarray, heading_rad: float) -> None:
+        """A new person in the slot: drop its running actions, stand it at ``at_xy`` facing ``heading_rad``."""
+
 
 class _Group:
     """The running instances of one action: their PARs, with their numbers kept as arrays beside."""
@@ -96,12 +102,15 @@ class _Group:
         if not done.any():
             return []
         finished = [self.members[i] for i in np.flatnonzero(done)]
-        keep = ~done
+        self.keep(~done)
+        return finished
+
+    def keep(self, keep: np.ndarray) -> None:
+        """Keep only the members where ``keep`` (members,) is true."""
         self.members = [self.members[i] for i in np.flatnonzero(keep)]
         self.ids, self.agents, self.start_s = self.ids[keep], self.agents[keep], self.start_s[keep]
         self.duration_s, self.speed, self.amplitude = self.duration_s[keep], self.speed[keep], self.amplitude[keep]
         self.sides, self.glances, self.look_m = self.sides[keep], self.glances[keep], self.look_m[keep]
-        return finished
 
 
 class BodyAnimation:
@@ -173,6 +182,17 @@ class BodyAnimation:
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
+
+    def pace_m_s(self) -> np.ndarray:
+        """Each agent's own walking pace (n_agents,) m/s, from its style and agent model."""
+        return self.walk.pace_m_s
+
+    def place(self, agent: int, at_xy: np.ndarray, heading_rad: float) -> None:
+        """A new person in ``agent``'s slot: its running actions are dropped (action execution cancels
+        them) and it stands at ``at_xy`` (2,) m facing ``heading_rad``."""
+        for group in self.running:
+            group.keep(group.agents != agent)
+        self.walk.place(agent, at_xy, heading_rad)
 
     def set_curves(self, curves: np.ndarray) -> None:
         """New style curves (n_styles, 11, 5) for every style, from the next tick (the style tuner)."""
@@ -365,6 +385,13 @@ class TimedAnimation:
     def steer(self, agents: np.ndarray | slice, speed_m_s: float | np.ndarray | None,
               turn_rad_s: float | np.ndarray | None) -> None:
         raise AmbleError("this runtime animates no body (built with animate=False): there is no walk to steer")
+
+    def pace_m_s(self) -> np.ndarray:
+        return np.zeros(len(self._root[1]))
+
+    def place(self, agent: int, at_xy: np.ndarray, heading_rad: float) -> None:
+        self._running = [p for p in self._running if p.agent != agent]
+        self._root[0][agent, :2], self._root[1][agent] = at_xy, heading_rad
 
     def start(self, par: PAR) -> None:
         self._running.append(par)

@@ -35,7 +35,8 @@ from .style import ARM_DOFS, GAIT, STYLE_DOFS, Styles, curve
 
 _LEGS = ("l", "r")
 _PACE_MARGIN = 0.85  # the share of a leg joint's velocity limit the gait keeps below
-_PACE_RECOVERY_PER_S = 0.05  # how fast a lowered speed cap lifts again, per second
+_PACE_RECOVERY_PER_S = 0.05  # how fast a lowered speed cap lifts again, per second,
+_PACE_RECOVERY_M_S2 = 0.1    # and at least this many m/s per second (a cap lowered to 0 would stay there)
 _MAX_PART_S = 0.1  # s; a longer tick is walked in parts (at most 3.5 steps/s: a third of a step a part)
 _YAW_MARGIN = 0.65  # the share of the hips' yaw range a turn may use
 _TURN_LIFT_M_PER_RAD = 0.15  # m of swing-foot lift per rad the foot turns (a foot turned on the spot lifts)
@@ -52,6 +53,7 @@ class WalkConfig:
     gait_weights: np.ndarray     # (4, n_parameters): GAIT_MODULATED rows, log-linear factors
     posture_weights: np.ndarray  # (3, n_parameters): POSTURE_OFFSETS rows, rad per unit parameter
     acceleration_m_s2: float
+    deceleration_m_s2: float
     max_speed_m_s: float
     max_turn_rad_s: float
     cadence_exponent: float
@@ -69,7 +71,7 @@ def load_walk(path: str | Path | None = None) -> WalkConfig:
     root = config.load(path or config.find("walk.yaml"))
     root.mapping(allowed=("modulation", "posture_rad", "steering", "idle"))
     steer = root["steering"]
-    steer.mapping(allowed=("acceleration_m_s2", "max_speed_m_s", "max_turn_rad_s", "cadence_exponent",
+    steer.mapping(allowed=("acceleration_m_s2", "deceleration_m_s2", "max_speed_m_s", "max_turn_rad_s", "cadence_exponent",
                            "cadence_range", "max_step_ratio", "stop_below_m_s", "restyle_s", "max_swing_ratio"))
     lo, hi = steer["cadence_range"].numbers(2, 0.1, 3.0, "[at least, at most], each in 0.1..3")
     if lo > hi:
@@ -79,7 +81,8 @@ def load_walk(path: str | Path | None = None) -> WalkConfig:
     return WalkConfig(
         parameter_weights(root["modulation"], GAIT_MODULATED, -5.0, 5.0),
         parameter_weights(root["posture_rad"], POSTURE_OFFSETS, -1.0, 1.0),
-        steer["acceleration_m_s2"].number(0.0, 20.0, lo_open=True), steer["max_speed_m_s"].number(0.0, 10.0, lo_open=True),
+        steer["acceleration_m_s2"].number(0.0, 20.0, lo_open=True),
+        steer["deceleration_m_s2"].number(0.0, 20.0, lo_open=True), steer["max_speed_m_s"].number(0.0, 10.0, lo_open=True),
         steer["max_turn_rad_s"].number(0.0, 10.0), steer["cadence_exponent"].number(0.0, 1.0),
         (lo, hi), steer["max_step_ratio"].number(1.0, 3.0), steer["stop_below_m_s"].number(0.0, 1.0),
         steer["restyle_s"].number(0.0, 30.0, lo_open=True), steer["max_swing_ratio"].number(0.0, 3.0),
@@ -215,8 +218,8 @@ class Walk:
         stopping = want < cfg.stop_below_m_s
         if not self._placed:
             self._place(np.where(stopping, 0.0, want), step0)
-        step_dv = cfg.acceleration_m_s2 * dt_s
-        self.speed_m_s = np.minimum(np.maximum(want, self.speed_m_s - step_dv), self.speed_m_s + step_dv)
+        self.speed_m_s = np.minimum(np.maximum(want, self.speed_m_s - cfg.deceleration_m_s2 * dt_s),
+                                    self.speed_m_s + cfg.acceleration_m_s2 * dt_s)
         speed = self.speed_m_s
         ratio = speed / natural
         cadence = cadence0 * np.clip(ratio ** cfg.cadence_exponent, *cfg.cadence_range)
@@ -310,6 +313,28 @@ class Walk:
         self.standing = speed_m_s <= 0
         self._placed = True
 
+    def place(self, agent: int, at_xy: np.ndarray, heading_rad: float) -> None:
+        """Put one agent somewhere new (a newcomer taking over a crowd's slot), standing with its feet side
+        by side, at rest: the walk starts afresh from there. Called between ticks."""
+        c, s = np.cos(heading_rad), np.sin(heading_rad)
+        side = np.array([-s, c]) * self.hip_y_m
+        at = np.asarray(at_xy, dtype=float)
+        self.root_xy[agent] = self.pelvis_from[agent] = at
+        self.heading_rad[agent] = heading_rad
+        self.feet[agent] = self.liftoff[agent] = (at + side, at - side)
+        self.foot_yaw[agent] = self.liftoff_yaw[agent] = heading_rad
+        self.phase[agent], self.speed_m_s[agent], self.lift_z[agent] = 0.0, 0.0, 0.0
+        self.standing[agent], self.speed_cap_m_s[agent] = True, np.inf
+        if self._legs_before is not None:  # the legs' jump to the new stance is not a joint moving fast
+            self._legs_before = None
+        self.root_m[agent, :2] = at
+
+    @property
+    def pace_m_s(self) -> np.ndarray:
+        """Each agent's own pace (n,) m/s: its style's cadence x step length with the agent model's
+        modulation (0 before the first tick)."""
+        return self._natural_m_s
+
     def ankles_m(self) -> np.ndarray:
         """Ankle goals (n, 2, 3) world: the feet on the ground, the swing foot lifted."""
         return np.concatenate([self.feet, (self.ankle_height_m + self.lift_z)[..., None]], axis=2)
@@ -351,7 +376,7 @@ class Walk:
             use = np.abs(legs_rad - self._legs_before) / (self._leg_vmax * dt_s)
             worst = use.max(axis=1).reshape(2, -1).max(axis=0)
             near = worst > _PACE_MARGIN
-            relaxed = self.speed_cap_m_s * (1.0 + _PACE_RECOVERY_PER_S * dt_s)
+            relaxed = self.speed_cap_m_s * (1.0 + _PACE_RECOVERY_PER_S * dt_s) + _PACE_RECOVERY_M_S2 * dt_s
             relaxed[relaxed > np.maximum(self.cfg.max_speed_m_s, self._natural_m_s)] = np.inf
             self.speed_cap_m_s = np.where(near, np.minimum(self.speed_cap_m_s, self.speed_m_s * _PACE_MARGIN
                                                            / np.maximum(worst, 1e-9)), relaxed)

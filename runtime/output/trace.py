@@ -72,6 +72,15 @@ class TraceWriter:
             self._write({"t": round(t_s, 6), "agent": 0, "event": "fault", "kind": f.kind, "joint": f.joint,
                          "servo": f.servo_id, "resources": labels(f.resources), "message": f.message})
 
+    def person(self, t_s: float, agent: int, person: int, kind: str, at_m: Any, heading_rad: float | None,
+               described: dict[str, Any] | None) -> None:
+        """A person ``entered`` an agent slot (with what it was drawn as) or ``left`` the walkway."""
+        line = {"t": round(t_s, 6), "agent": agent, "event": kind, "person": person,
+                "at_m": [round(float(v), 3) for v in at_m]}
+        if heading_rad is not None:
+            line["heading_deg"] = round(math.degrees(heading_rad), 2)
+        self._write({**line, **(described or {})})
+
     def summary(self, t_s: float, expected: dict[str, float], extra: dict[str, Any]) -> None:
         self._write({"t": round(t_s, 6), "event": "summary", "expected": expected, **extra})
 
