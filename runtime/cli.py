@@ -111,7 +111,8 @@ def _add_body_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, default=30.0, metavar="HZ", help="tick rate (default 30)")
     p.add_argument("--backend", metavar="NAME", help="body to drive: record, sim, dynamixel (default record; "
                    "sim when --scene, --render or --gui is given)")
-    p.add_argument("--scene", metavar="NAME", help="world for --backend sim, shipped name or YAML path "
+    p.add_argument("--scene", metavar="NAME", help="world the agents walk in (its objects, its crowd's navigation), "
+                   "for --backend sim or record; shipped name or YAML path "
                    f"(default plain; shipped: {', '.join(config.shipped('scenes'))})")
     p.add_argument("--rig", metavar="NAME", help="servo rig for --backend dynamixel, shipped name or YAML path "
                    f"(default upper_body_xl430; shipped: {', '.join(config.shipped('rigs'))})")
@@ -366,8 +367,10 @@ def _check_run_options(args: argparse.Namespace) -> None:
     if not 0 <= args.view_agent < args.agents:
         raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
     args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
-    if (args.scene or args.render or args.gui) and args.backend != "sim":
-        raise InputError("--scene, --render and --gui apply to --backend sim only")
+    if (args.render or args.gui) and args.backend != "sim":
+        raise InputError("--render and --gui apply to --backend sim only")
+    if args.scene and args.backend == "dynamixel":
+        raise InputError("--scene applies to --backend sim and record (a servo rig walks no world)")
     if args.render_size and not args.render:
         _warn(f"--render-size {args.render_size} applies to --render only: no video is made; add --render PATH.mp4")
     if any(v is not None for v in (args.rig, args.port, args.baud)) and args.backend != "dynamixel":

@@ -199,7 +199,7 @@ class Crowd:
         i = self._sim.add_agent(self._params(position=(float(at_m[0]), float(at_m[1])),
                                              journey_id=self._journeys[end], stage_id=self._stages[end],
                                              radius=self.cfg.radius_m, time_gap=self.cfg.time_gap_s))
-        self._id[agent], self._slot[i], self._at[agent] = i, agent, at_m
+        self._id[agent], self._slot[i], self._at[agent] = i, int(agent), at_m
 
     def step(self, dt_s: float, root_xy: np.ndarray, heading_rad: np.ndarray, pace_m_s: np.ndarray,
              rng: np.random.Generator) -> Steering:

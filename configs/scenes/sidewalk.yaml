@@ -87,8 +87,9 @@ crowd:                        # the pedestrians' navigation (JuPedSim) and their
       enter: [[28.0, -1.5], [28.0, 1.5]]
       exit: [[28.6, -1.95], [30.0, -1.95], [30.0, 1.95], [28.6, 1.95]]
       share: 1.0
-  mix: {neutral: 3, happy: 1, sad: 1, worried: 1, angry: 1, tired: 1, bored: 1, speaker: 1, listener: 1}
-                              # newcomers' presets by weight (configs/agents/); the first people are --agent's
+  mix: {neutral: 2, random: 2, happy: 1, sad: 1, worried: 1, angry: 1, tired: 1, bored: 1, speaker: 1, listener: 1}
+                              # newcomers' presets by weight (configs/agents/; random: a member of the public,
+                              # every parameter drawn); the first people are --agent's
   follow:                     # how each body's walk is steered after its JuPedSim agent
     position_gain_s: 0.6      # s; a body d m behind walks d / this m/s faster (ahead: slower)
     aim_ahead_s: 0.8          # s; it heads for where its agent will be this much later

@@ -290,7 +290,8 @@ def test_render_mistakes_are_one_line_errors(tmp_path: Path) -> None:
                           (("--render", "v.mp4", "--render-size", "161x120"), "even width and height"),
                           (("--render", "v.mp4", "--render-size", "big"), "WIDTHxHEIGHT"),
                           (("--scene", "moon"), "configs/scenes"),
-                          (("--backend", "record", "--scene", "sidewalk"), "apply to --backend sim only"),
+                          (("--backend", "record", "--render", "v.mp4"), "apply to --backend sim only"),
+                          (("--backend", "dynamixel", "--scene", "sidewalk"), "a servo rig walks no world"),
                           (("--backend", "sim", "--rate", "100"), "whole multiple of the physics step")):
         proc = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "--seconds", "1", *args], cwd=tmp_path,
                               capture_output=True, text=True, timeout=120)
