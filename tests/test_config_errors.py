@@ -556,3 +556,31 @@ def test_report_until_without_timeline_warns(amble, a_trace: Path) -> None:
 ], ids=["firmware-negative", "firmware-above-a-byte", "ids-reversed", "baud-0", "seed-negative", "return-delay-odd"])
 def test_bus_emulate_option_mistakes(amble, args: tuple[str, ...], fragments: tuple[str, ...]) -> None:
     assert_user_error(amble("bus", "emulate", *args), *fragments)
+
+
+def _crowd(change: Callable[[dict], None]) -> dict:
+    scene = shipped("scenes/sidewalk.yaml")
+    change(scene["crowd"])
+    return scene
+
+
+@pytest.mark.parametrize("change, fragments", [
+    (lambda c: c.update(walkable=[[-30, -2], [30, 2], [30, -2], [-30, 2]]), ("crowd.walkable", "simple polygon")),
+    (lambda c: c.update(walkable=[[0, 0], [1, 1]]), ("crowd.walkable", "at least 3")),
+    (lambda c: c["ends"]["east"].update(exit=[[40, -2], [42, -2], [42, 2], [40, 2]]),
+     ("crowd.ends.east.exit", "no one can reach")),
+    (lambda c: c["ends"]["west"].update(enter=[[-28, -1.5], [-28, 3.0]]), ("crowd.ends.west.enter", "inside the walkable")),
+    (lambda c: c.update(ends={"west": c["ends"]["west"]}), ("crowd.ends", "at least two ends")),
+    (lambda c: c.update(mix={"hapy": 1}), ("hapy", "configs/agents")),
+    (lambda c: c.update(mix={"happy": 0}), ("crowd.mix", "more than 0")),
+    (lambda c: c.update(model="social_force"), ("crowd.model", "anticipation_velocity")),
+])
+def test_a_broken_crowd_is_refused_before_the_run(amble, tmp_path: Path, change: Callable[[dict], None],
+                                                   fragments: tuple[str, ...]) -> None:
+    """A wrong polygon, an exit no one can reach, an unknown preset: one line naming the key, before any work."""
+    path = write(tmp_path / "scenes" / "street.yaml", _crowd(change))
+    trace = tmp_path / "t.jsonl"
+    trace.write_text("earlier\n")
+    assert_user_error(amble("run", "--scene", path, "--seconds", "1", "--trace", trace), *fragments)
+    assert trace.read_text() == "earlier\n"
+    assert_user_error(amble("check", path), *fragments)
