@@ -29,7 +29,7 @@ from runtime.check import KINDS  # noqa: E402
 from runtime.output.progress import LogHandler, ProgressLine  # noqa: E402
 
 EXIT_USAGE = 2
-BENCHMARKS = ("core", "walk", "bus", "sim", "serve")  # bench/bench_NAME.py
+BENCHMARKS = ("core", "walk", "bus", "sim", "crowd", "serve")  # bench/bench_NAME.py
 _PNG, _NPZ, _BVH = (".png",), (".npz",), (".bvh",)  # the file endings of the outputs
 _VIDEO = (".mp4", ".gif")  # sim.render.FORMATS, named here so a run without the sim does not import it
 _OVERRUN_WARNING = 0.1  # warn at the end of a real-time run when more than this fraction of ticks overran
@@ -52,7 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--joints", metavar="PATH.npz", help="also write joint samples")
     run.add_argument("--bvh", metavar="PATH.bvh", help="also write one agent's motion as BVH")
     run.add_argument("--plot", metavar="PATH.png", help="also draw one agent's stick-figure key frames")
-    run.add_argument("--view-agent", type=int, default=0, metavar="K", help="the agent for --bvh and --plot")
+    run.add_argument("--view-agent", type=int, metavar="K", help="the agent for --bvh and --plot (default 0), "
+                     "and the one --render's camera keeps in the middle (default: the middle of the group)")
 
     serve = sub.add_parser("serve", help="run agents live, in real time until stopped, with a web panel and an API")
     _add_body_options(serve)
@@ -69,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--styles-dir", default="out/styles", metavar="DIR", help="where the style tuner saves "
                        "styles (default out/styles)")
     serve.add_argument("--no-panel", action="store_true", help="serve the API only")
-    serve.set_defaults(render=None, render_size=None, gui=False, joints=None, bvh=None, plot=None, view_agent=0)
+    serve.set_defaults(render=None, render_size=None, gui=False, joints=None, bvh=None, plot=None, view_agent=None)
     check = sub.add_parser("check", help="validate config files (all shipped ones when none are given)")
     check.add_argument("configs", nargs="*", metavar="CONFIG", help="config files or folders (searched for YAML "
                        "files, hidden folders and virtualenvs skipped)")
@@ -220,12 +221,12 @@ def _run(args: argparse.Namespace) -> int:
         on_tick: list[Callable[[object], None]] = []
         if args.render:  # the video's progress bar replaces the plain one
             from sim.render import Recording
-            progress = Recording(backend, args.render, args.seconds, size_px, agents.presets)
+            progress = Recording(backend, args.render, args.seconds, size_px, agents.presets, follow=args.view_agent)
         else:
             progress = _Progress(args.seconds, status)
         if args.gui:
             from sim.gui import EmotionSliders
-            on_tick.append(EmotionSliders(backend, agents, args.view_agent))
+            on_tick.append(EmotionSliders(backend, agents, args.view_agent or 0))
         on_tick.append(progress)  # type: ignore[arg-type]
         started = time.monotonic()
         try:
@@ -364,7 +365,7 @@ def _check_run_options(args: argparse.Namespace) -> None:
                          f"or --rate {1 / args.seconds:.4g} or more")
     if args.agents < 1:
         raise InputError(f"--agents must be at least 1, got {args.agents}")
-    if not 0 <= args.view_agent < args.agents:
+    if args.view_agent is not None and not 0 <= args.view_agent < args.agents:
         raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
     args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
     if (args.render or args.gui) and args.backend != "sim":
@@ -454,7 +455,7 @@ def _write_motion(args: argparse.Namespace, rt: object) -> list[str]:
         written.append(args.joints)
     if skeleton is None:
         return written
-    k = args.view_agent
+    k = args.view_agent or 0
     if args.bvh:
         from runtime.output.bvh import write_bvh
         write_bvh(args.bvh, skeleton, samples["targets_rad"][:, k].astype(float), samples["root_m"][:, k],

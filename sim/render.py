@@ -62,8 +62,9 @@ class FollowCamera:
         self.figure_distance_m = (size_px[1] * _PERSON_M / (2 * tan_half_v * camera.min_figure_px)
                                   if camera.min_figure_px else math.inf)
 
-    def update(self, roots_m: np.ndarray, headings_rad: np.ndarray, dt_s: float) -> None:
-        """roots_m: (n, 3) pedestrians' positions, headings_rad: (n,); dt_s since the last update."""
+    def update(self, roots_m: np.ndarray, headings_rad: np.ndarray, dt_s: float, focus: int | None = None) -> None:
+        """roots_m: (n, 3) pedestrians' positions, headings_rad: (n,); dt_s since the last update; focus: the
+        pedestrian kept in the middle of the shot (None: the middle of the followed ones)."""
         cam = self.camera
         chosen = np.ones(len(roots_m), dtype=bool)
         if cam.follow_heading_rad is not None:
@@ -71,7 +72,8 @@ class FollowCamera:
             if not chosen.any():
                 chosen[:] = True
         xy = roots_m[chosen, :2]
-        centre = np.array([*(xy.min(axis=0) + xy.max(axis=0)) / 2, cam.target_height_m])
+        middle = roots_m[focus, :2] if focus is not None else (xy.min(axis=0) + xy.max(axis=0)) / 2
+        centre = np.array([*middle, cam.target_height_m])
         right = np.array([-math.sin(cam.azimuth_rad), math.cos(cam.azimuth_rad)])
         toward = np.array([math.cos(cam.azimuth_rad), math.sin(cam.azimuth_rad)]) * math.cos(cam.elevation_rad)
         half_v = math.radians(cam.fov_deg) / 2
@@ -108,8 +110,10 @@ class Renderer:
     """Frames of one sim backend's world: (height, width, 3) uint8 RGB."""
 
     def __init__(self, backend: object, size_px: tuple[int, int] | None = None,
-                 labels: list[str] | None = None) -> None:
-        self.backend = backend
+                 labels: list[str] | None = None, follow: int | None = None) -> None:
+        """labels: per agent (read each frame: a crowd's newcomer shows its own); follow: the pedestrian the
+        camera keeps in the middle (None: the middle of those the scene's camera follows)."""
+        self.backend, self.follow = backend, follow
         self.size_px = size_px or backend.scene.camera.size_px  # type: ignore[attr-defined]
         self.camera = FollowCamera(backend.scene.camera, self.size_px)  # type: ignore[attr-defined]
         self.labels = labels
@@ -122,7 +126,7 @@ class Renderer:
 
         b = self.backend
         roots, headings = b.roots_m(), b.headings_rad()  # type: ignore[attr-defined]
-        self.camera.update(roots, headings, dt_s)
+        self.camera.update(roots, headings, dt_s, self.follow)
         view, projection = self.camera.matrices()
         width, height = self.size_px
         _, _, rgba, _, _ = pb.getCameraImage(width, height, view, projection, renderer=pb.ER_TINY_RENDERER,
@@ -231,8 +235,8 @@ class Recording:
     """The loop's ``on_tick`` while rendering: frames at k / fps of simulated time, and a progress bar."""
 
     def __init__(self, backend: object, path: str | Path, seconds: float, size_px: tuple[int, int] | None = None,
-                 labels: list[str] | None = None, stream: TextIO = sys.stderr) -> None:
-        self.renderer = Renderer(backend, size_px, labels)
+                 labels: list[str] | None = None, stream: TextIO = sys.stderr, follow: int | None = None) -> None:
+        self.renderer = Renderer(backend, size_px, labels, follow)
         self.fps = backend.scene.camera.fps  # type: ignore[attr-defined]
         self.video = VideoWriter(path, self.fps)
         self.total = int(math.floor(seconds * self.fps + 1e-9))
