@@ -570,6 +570,6 @@ def test_bench_names_its_benchmarks_and_refuses_unknown_ones(amble) -> None:
     out = ok(amble("bench", "--help"))
     assert "core" in out.stdout and "bus" in out.stdout and "sim" in out.stdout and "serve" in out.stdout
     from runtime.cli import _parser
-    assert _parser().parse_args(["bench"]).which == ["core", "walk", "bus", "sim", "serve"]  # no names: all of them
+    assert _parser().parse_args(["bench"]).which == ["core", "walk", "bus", "sim", "crowd", "serve"]  # no names: all of them
     bad = amble("bench", "fastest")
     assert bad.returncode == 2 and "fastest" in bad.stderr and "Traceback" not in bad.stderr
