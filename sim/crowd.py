@@ -58,7 +58,9 @@ class CrowdConfig:
     walkable_m: np.ndarray  # (k, 2) polygon
     radius_m: float
     time_gap_s: float
+    reaction_time_s: float  # anticipation model: how quickly a pedestrian's direction follows its wish
     clearance_m: float      # a newcomer appears no closer than 2 radii + this to anyone
+    start_spacing_m: float  # the first people stand at least this far apart
     ends: tuple[End, ...]
     mix: tuple[Preset, ...]
     mix_weights: np.ndarray
@@ -70,7 +72,8 @@ def load_crowd(node: Node) -> CrowdConfig:
     an exit no one can reach, or an unknown preset."""
     from shapely.geometry import LineString, Polygon
 
-    node.mapping(allowed=("model", "walkable", "radius_m", "time_gap_s", "clearance_m", "ends", "mix", "follow"))
+    node.mapping(allowed=("model", "walkable", "radius_m", "time_gap_s", "reaction_time_s", "clearance_m",
+                          "start_spacing_m", "ends", "mix", "follow"))
     walkable = _points(node["walkable"], 3)
     area = Polygon(walkable)
     if not area.is_valid or area.area <= 0:
@@ -105,7 +108,8 @@ def load_crowd(node: Node) -> CrowdConfig:
     follow = Follow(*(f[k].number(0.0, 10.0, lo_open=True)
                       for k in ("position_gain_s", "aim_ahead_s", "turn_time_s", "lead_m", "hold_m")))
     return CrowdConfig(node["model"].string(MODELS), walkable, radius, node["time_gap_s"].number(0.1, 10.0),
-                       node["clearance_m"].number(0.0, 5.0), tuple(ends), presets, weights / weights.sum(), follow)
+                       node["reaction_time_s"].number(0.01, 10.0), node["clearance_m"].number(0.0, 5.0),
+                       node["start_spacing_m"].number(0.0, 100.0), tuple(ends), presets, weights / weights.sum(), follow)
 
 
 def _points(node: Node, least: int, exactly: bool = False) -> np.ndarray:
@@ -136,6 +140,7 @@ class Crowd:
         self._slot: dict[int, int] = {}
         self._at = np.zeros((n_agents, 2))  # JuPedSim's positions
         self._seed = 0
+        self.waits = 0  # ticks a slot stood empty because no entrance had room (for the benchmark and status)
 
     # -- before the run ---------------------------------------------------------------------------
     def placement(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -147,7 +152,7 @@ class Crowd:
         for end in self.cfg.ends:  # nobody starts where people leave
             area = area.difference(Polygon(end.exit_m))
         lo, hi = self.cfg.walkable_m.min(axis=0), self.cfg.walkable_m.max(axis=0)
-        gap = 2 * self.cfg.radius_m + self.cfg.clearance_m
+        gap = max(2 * self.cfg.radius_m + self.cfg.clearance_m, self.cfg.start_spacing_m)
         self._seed = int(rng.integers(2**63))
         at, heading = [], []
         for k in range(self.n):
@@ -196,9 +201,10 @@ class Crowd:
 
     def _add(self, agent: int, at_m: np.ndarray) -> None:
         end = self._exit[agent]
+        extra = {"reaction_time": self.cfg.reaction_time_s} if self.cfg.model == "anticipation_velocity" else {}
         i = self._sim.add_agent(self._params(position=(float(at_m[0]), float(at_m[1])),
                                              journey_id=self._journeys[end], stage_id=self._stages[end],
-                                             radius=self.cfg.radius_m, time_gap=self.cfg.time_gap_s))
+                                             radius=self.cfg.radius_m, time_gap=self.cfg.time_gap_s, **extra))
         self._id[agent], self._slot[i], self._at[agent] = i, int(agent), at_m
 
     def step(self, dt_s: float, root_xy: np.ndarray, heading_rad: np.ndarray, pace_m_s: np.ndarray,
@@ -251,6 +257,7 @@ class Crowd:
                 if spot is not None:
                     break
             else:
+                self.waits += 1
                 continue
             exits = [e for e in range(len(cfg.ends)) if e != end]
             shares = np.array([cfg.ends[e].share for e in exits]) + 1e-12

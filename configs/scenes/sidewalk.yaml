@@ -73,8 +73,12 @@ crowd:                        # the pedestrians' navigation (JuPedSim) and their
   radius_m: 0.3               # m; the room each pedestrian keeps around its centre (shoulders and a margin
                               # for the body's lag behind its navigation)
   time_gap_s: 1.06            # s; how far behind the person ahead one keeps walking (JuPedSim's default)
-  clearance_m: 0.8            # m; a newcomer (and a first person) appears no closer than 2 radii + this to
+  reaction_time_s: 1.0        # s; how quickly one's walking direction follows what one wants (anticipation
+                              # model only; JuPedSim's default 0.3)
+  clearance_m: 0.8            # m; a newcomer appears no closer than 2 radii + this to
                               # anyone, so the bodies have room to follow their navigation apart
+  start_spacing_m: 2.0        # m; the first people stand at least this far apart (none meets another head-on
+                              # in its first second)
   ends:                       # where people come in (on the `enter` segment) and leave (in the `exit` polygon);
                               # a newcomer comes in at an end by `share` and leaves at another. The crowd keeps
                               # --agents people on the walkway: one who leaves is replaced at once, where there
