@@ -73,7 +73,7 @@ crowd:                        # the pedestrians' navigation (JuPedSim) and their
   radius_m: 0.3               # m; the room each pedestrian keeps around its centre (shoulders and a margin
                               # for the body's lag behind its navigation)
   time_gap_s: 1.06            # s; how far behind the person ahead one keeps walking (JuPedSim's default)
-  reaction_time_s: 1.0        # s; how quickly one's walking direction follows what one wants (anticipation
+  reaction_time_s: 0.3        # s; how quickly one's walking direction follows what one wants (anticipation
                               # model only; JuPedSim's default 0.3)
   clearance_m: 0.8            # m; a newcomer appears no closer than 2 radii + this to
                               # anyone, so the bodies have room to follow their navigation apart
