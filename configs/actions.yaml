@@ -28,8 +28,11 @@
 #                   are visited in turn, one every period_s s, interpolated in joint space
 #                   between their IK solutions; swivel_rad turns the elbow out from straight down.
 #   head            a fixed head pose while the action runs: pitch_rad (down +), yaw_rad (left +).
-#   look            glances at targets: objects of the environment when the request has them,
-#                   else points drawn within yaw_rad and pitch_rad of the heading, distance_m away.
+#   look            `glances` glances, in turn: at the objects the request names (a planned look
+#                   at an object: one glance each, the whole look), else each at something near
+#                   when the look starts (`near`: a scene object, or an oncoming pedestrian whose
+#                   head it follows) or at a point drawn within yaw_rad and pitch_rad of the
+#                   heading, distance_m away. Without `near` every glance is a drawn point.
 #   torso           upper-spine yaw_rad toward the granted hand's side (the shoulder comes forward).
 # Durations come from the observed distribution (configs/observations/).
 
@@ -96,7 +99,20 @@ actions:
     satisfies: {boredom: 0.2}  # something new to look at: relief at once
     satisfies_at: start
     motion:
-      look: {glances: 2, yaw_rad: [-1.1, 1.1], pitch_rad: [-0.15, 0.25], distance_m: 4.0}
+      look:
+        glances: 2
+        yaw_rad: [-1.1, 1.1]
+        pitch_rad: [-0.15, 0.25]
+        distance_m: 4.0
+        near:                   # illustrative values, chosen to follow issue 13 (not fitted)
+          range_m: 10.0         # m; objects and pedestrians farther than this from the walker are not looked at
+          field_deg: 100        # a target more than this from the walking direction is behind: not looked at
+          object_weight: 1.0    # chance weight of a scene object at the walker's feet, falling linearly to 0
+                                # at range_m: the nearer, the likelier
+          pedestrian_weight: 2.0  # the same for an oncoming pedestrian (faces draw the eye more than things)
+          oncoming_deg: 45      # a pedestrian heading within this of the opposite of the walker's, the gap
+                                # between them closing, is oncoming; other pedestrians are not looked at
+          glance_weight: 1.0    # chance weight of a glance at nothing in particular (a drawn point)
   look_down:
     alternatives: [[head]]
     priority: 0.8

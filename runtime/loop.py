@@ -137,9 +137,9 @@ class Runtime:
     def plan(self, agent: int, action: str, duration_s: float | None = None, hand: Resource | None = None,
              target: str | None = None) -> Event:
         """Queue a planned action now (the Python API for the planned queue) and trace it; duration_s None:
-        drawn from the observed distribution; target: the scene object a looking action looks at (None: the
-        first). Raises AmbleError for an unknown action, agent or object, or a duration that is not a positive
-        number of seconds."""
+        drawn from the observed distribution; target: the scene object a looking action looks at (None: what is
+        near when it starts). Raises AmbleError for an unknown action, agent or object, or a duration that is not
+        a positive number of seconds."""
         event = self._plan(agent, action, duration_s, hand, target)
         if self.trace is not None:
             self.trace.events([event])
@@ -173,7 +173,7 @@ class Runtime:
             duration_s = float(self.behaviour.distribution.durations(np.array([index]), self.rng)[0])
         par = sampler.make_par(agent, index, QueueName.PLANNED, duration_s, self.t_s,
                                bool(self.agents.dominant_right[agent]), 1.0, 0.0,
-                               target=objects.index(target) if target is not None else 0, hand=hand)
+                               objects=(target,) if target is not None else (), hand=hand)
         return self.execution.submit(par)
 
     def steer(self, agents: int | Sequence[int] | slice = slice(None), speed_m_s: float | np.ndarray | None = None,

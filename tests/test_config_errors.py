@@ -513,6 +513,7 @@ HAND_EDITS = [
     ("event-unknown-resource", 3, _set("resources", value=["tail"]), ("line 3", "resources", "head")),
     ("event-unknown-kind", 3, _set("event", value="danced"), ("line 3", "event", "'danced'", "sampled")),
     ("event-no-par", -1, lambda r: r.pop("par"), ("par", "missing")),
+    ("event-looked-at-text", 3, _set("looked_at", value="kiosk"), ("line 3", "looked_at", "list of names", "'kiosk'")),
     ("summary-expected-list", 0, _set("expected", value=[1, 2]), ("expected", "[1, 2]")),
 ]
 

@@ -1,4 +1,4 @@
-"""The tick loop: real-time pacing, environment targets, start/finish notifications, kills."""
+"""The tick loop: real-time pacing, look targets near the walker, start/finish notifications, kills."""
 
 from __future__ import annotations
 
@@ -123,14 +123,62 @@ def test_the_trace_reaches_the_disk_within_a_second_of_wall_time(monkeypatch, tm
     assert path.stat().st_size < 8192  # a tiny trace: only flushes, not a full write buffer, put it on disk
 
 
-def test_look_around_targets_come_from_the_environment() -> None:
-    rt = build("worried", 10, seed=1, animate=False, backend=None, scene="sidewalk")  # a kiosk, a bench, ...
-    names = set(rt.behaviour.sampler.environment)
-    assert {"kiosk", "bench", "sign"} <= names
-    targets = [e.par.objects for _ in range(1200) for e in rt.tick() if e.kind is EventKind.QUEUED]
-    look = [o for o in targets if o]
-    assert look and all(len(o) == 1 and o[0] in names for o in look)
-    assert {o[0] for o in look} == names
+def test_look_around_targets_are_near_when_it_starts(tmp_path: Path) -> None:
+    # Issue 13 through the whole runtime on the sidewalk: what a look looked at is on its started event (and
+    # its trace line), and every object it names was within range and not behind the walker, every
+    # pedestrian oncoming.
+    from runtime.output.trace import read_trace
+
+    rt = build("worried", 6, seed=1, backend=None, scene="sidewalk")  # slots 2 and 4 walk the other way
+    rt.trace = TraceWriter(tmp_path / "t.jsonl", rt.header(1, "none"), rt.behaviour.catalog.names)
+    near = rt.animation.motions.by_action[rt.behaviour.catalog.index("look_around")].look.near
+    objects = rt.animation.objects
+    looked: list[str] = []
+    for _ in range(1800):
+        events = rt.tick()
+        root_m, heading_rad = rt.animation.root()  # one tick's walk (< 0.1 m) after the start
+        for e in events:
+            if e.kind is not EventKind.STARTED or not rt.behaviour.catalog.actions[e.par.action].looks:
+                continue
+            a = e.par.agent
+            for name in e.par.looked_at:
+                looked.append(name)
+                if name.startswith("agent "):
+                    other = int(name.split()[1])
+                    assert other != a
+                    opposite = np.angle(np.exp(1j * (heading_rad[other] - heading_rad[a] - np.pi)))
+                    assert abs(opposite) <= near.oncoming_rad + 0.05, (name, a)
+                    continue
+                gap = objects[name][:2] - root_m[a, :2]
+                bearing = np.angle(np.exp(1j * (np.arctan2(gap[1], gap[0]) - heading_rad[a])))
+                assert np.hypot(*gap) < near.range_m + 0.1 and abs(bearing) <= near.field_rad + 0.05, (name, a)
+    assert {"kiosk", "bench"} <= set(looked)
+    assert any(name.startswith("agent ") for name in looked)
+    rt.trace.close()
+    _, lines, _ = read_trace(tmp_path / "t.jsonl")
+    assert [n for e in lines if e["event"] == "started" for n in e.get("looked_at", [])] == looked
+
+
+def test_a_planned_look_at_a_named_object_keeps_looking_at_it() -> None:
+    # The sign is beyond the range of what draws a look by itself; told to look at it, the look does, for
+    # its whole run: the head's forward axis (FK of the joint targets) on the sign's look point.
+    rt = build("neutral", 1, seed=2, backend=None, scene="sidewalk")
+    sign = rt.animation.objects["sign"]
+    skeleton, head = rt.animation.sk, rt.animation.sk.joint("head")
+    queued = rt.plan(0, "look_around", duration_s=3.0, target="sign")
+    assert queued.par.objects == ("sign",)
+    started, errors = None, []
+    for _ in range(120):
+        for e in rt.tick():
+            if e.kind is EventKind.STARTED:
+                started = e.par
+        if started is not None and started.started_s + 0.8 < rt.t_s < started.started_s + 3.0:
+            rot, pos = skeleton.fk(rt.targets_rad, *rt.animation.root())
+            to = sign - pos[0, head]
+            forward = rot[0, head] @ [1.0, 0.0, 0.0]
+            errors.append(np.arccos(np.clip(forward @ to / np.linalg.norm(to), -1.0, 1.0)))
+    assert started is queued.par and started.looked_at == ("sign",)
+    assert len(errors) > 50 and max(errors) < np.radians(2.0), np.degrees(max(errors))
 
 
 def test_look_around_eases_boredom_when_it_starts() -> None:

@@ -41,7 +41,9 @@ class PAR:
     alternatives: tuple[Resource, ...]  # in preference order: the preferred effector's first
     preferred: Resource                 # preferred effector (an arm), or Resource(0) when no hand is involved
     queued_s: float
-    objects: tuple[str, ...] = ()       # participating objects (look-around targets)
+    objects: tuple[str, ...] = ()       # participating objects: what a planned look is told to look at
+    looked_at: tuple[str, ...] = ()     # what a looking action looked at, decided when it started: scene
+                                        # objects and "agent k" for a pedestrian (runtime/body/attention.py)
     granted: Resource = field(default=Resource(0))
     started_s: float = float("nan")
 

@@ -22,7 +22,7 @@ class StochasticBehavior:
     def __init__(self, catalog: Catalog, distribution: Distribution, environment: Sequence[str] = ()) -> None:
         self.catalog = catalog
         self.distribution = distribution
-        self.environment = tuple(environment)  # names of objects a looking action (ActionSpec.looks) may target
+        self.environment = tuple(environment)  # names of the objects a planned look (ActionSpec.looks) may name
         self._ids = itertools.count()
         self.expected = np.zeros(len(catalog))  # (n_actions,) expected number of samples so far, all agents
 
@@ -41,17 +41,17 @@ class StochasticBehavior:
             return []
         durations_s = self.distribution.durations(actions, rng)
         hand_draw = rng.random(agents.size)
-        target_draw = rng.integers(0, max(len(self.environment), 1), agents.size)
         return [self.make_par(int(a), int(k), QueueName.SUBCONSCIOUS, float(d), t_s,
-                              bool(dominant_right[a]), float(handedness[a]), float(u), int(o))
-                for a, k, d, u, o in zip(agents, actions, durations_s, hand_draw, target_draw)]
+                              bool(dominant_right[a]), float(handedness[a]), float(u))
+                for a, k, d, u in zip(agents, actions, durations_s, hand_draw)]
 
     def make_par(self, agent: int, action: int, queue: QueueName, duration_s: float, t_s: float,
-                 dominant_right: bool, handedness: float, hand_draw: float, target: int = 0,
+                 dominant_right: bool, handedness: float, hand_draw: float, objects: tuple[str, ...] = (),
                  hand: Resource | None = None) -> PAR:
         """Build one PAR. The preferred hand is the dominant one with probability
         ``(1 + handedness * handedness_weight) / 2`` (``hand_draw`` is the uniform draw),
-        unless ``hand`` names it outright (planned actions)."""
+        unless ``hand`` names it outright (planned actions). ``objects``: what a looking action is told
+        to look at (a planned look); without them the animation chooses from what is near when it starts."""
         spec = self.catalog.actions[action]
         strength = handedness * spec.handedness_weight
         if hand is None and spec.uses_hand:
@@ -61,12 +61,11 @@ class StochasticBehavior:
         preferred = hand or Resource(0)
         alternatives = tuple(sorted(spec.alternatives, key=lambda alt: not alt & preferred))
         planned = queue is QueueName.PLANNED
-        objects = (self.environment[target],) if spec.looks and self.environment else ()
         return PAR(
             id=next(self._ids), agent=agent, action=action, queue=queue, duration_s=duration_s,
             priority=spec.priority + (self.catalog.planned_priority_bonus if planned else 0.0),
             patience_s=self.catalog.planned_patience_s if planned else spec.patience_s,
             urgency_per_s=spec.urgency_per_s, alternatives=alternatives, preferred=preferred, queued_s=t_s,
-            objects=objects,
+            objects=objects if spec.looks else (),
         )
 

@@ -16,6 +16,10 @@ Each action is performed in the agent's manner (§3.3, ``runtime/behaviour/manne
 its speed and amplitude factors, taken from the agent's parameters when it starts,
 divide its times and multiply its extent.
 
+A look decides where its glances go when it starts (``attention``): at the objects it names,
+else each at something near (a scene object, or an oncoming pedestrian whose head it follows
+tick by tick) or at a point drawn about the heading.
+
 The loop hands every started PAR to ``start`` and calls ``pose`` once a tick.
 """
 
@@ -34,7 +38,8 @@ from runtime.behaviour.resources import Resource
 from .blend import CrossFade, smoothstep
 from .ik import look_at, swivel_direction, two_bone
 from .joints import JointSpec
-from .motion import Motion, Motions
+from . import attention
+from .motion import LookMotion, Motion, Motions
 from .skeleton import Skeleton, joint_angles
 from .style import Styles
 from .walk import Walk, WalkConfig
@@ -71,11 +76,14 @@ class _Group:
         self.sides = np.zeros(0, dtype="<U1")  # the arm the scheduler granted: "l", "r" ("" without one)
         self.glances = np.zeros(0, dtype=int)  # each member's number of look points
         self.look_m = np.zeros((0, 0, 3))      # (members, most glances, 3) world points to look at, zero-padded
+        self.tracks = np.zeros((0, 0), dtype=int)  # (members, most glances) the agent a glance follows, or -1
         self.speed = np.zeros(0)               # each member's manner (§3.3), taken when it started: pace
         self.amplitude = np.zeros(0)           # and extent, dimensionless
 
-    def add(self, par: PAR, side: str, look_m: np.ndarray, speed: float, amplitude: float) -> None:
-        """look_m: (n_glances, 3), or (0, 3) for an action that does not look around."""
+    def add(self, par: PAR, side: str, look_m: np.ndarray, tracks: np.ndarray, speed: float,
+            amplitude: float) -> None:
+        """look_m: (n_glances, 3), or (0, 3) for an action that does not look around; tracks: (n_glances,)
+        the agent whose head each glance follows (its look_m is updated every tick), or -1."""
         self.members.append(par)
         self.ids = np.append(self.ids, par.id)
         self.speed = np.append(self.speed, speed)
@@ -87,6 +95,10 @@ class _Group:
         look[:-1, : self.look_m.shape[1]] = self.look_m
         look[-1, : len(look_m)] = look_m
         self.look_m = look
+        follow = np.full((len(self.members), width), -1)
+        follow[:-1, : self.tracks.shape[1]] = self.tracks
+        follow[-1, : len(tracks)] = tracks
+        self.tracks = follow
         self.agents = np.append(self.agents, par.agent)
         self.start_s = np.append(self.start_s, par.started_s)
         self.duration_s = np.append(self.duration_s, par.duration_s)
@@ -101,6 +113,7 @@ class _Group:
         self.ids, self.agents, self.start_s = self.ids[keep], self.agents[keep], self.start_s[keep]
         self.duration_s, self.speed, self.amplitude = self.duration_s[keep], self.speed[keep], self.amplitude[keep]
         self.sides, self.glances, self.look_m = self.sides[keep], self.glances[keep], self.look_m[keep]
+        self.tracks = self.tracks[keep]
         return finished
 
 
@@ -117,6 +130,8 @@ class BodyAnimation:
         self._columns = None if style_columns is None or (style_columns == identity).all() else style_columns
         self.joints = skeleton.dofs
         self.objects = objects or {}
+        self._object_names = tuple(self.objects)
+        self._objects_m = np.array([self.objects[o] for o in self._object_names]).reshape(-1, 3)
         self.walk = Walk(skeleton, agents.n, walk, start_m, heading_rad)
         self.running = [_Group() for _ in catalog.actions]  # per action
         self.previous: np.ndarray | None = None
@@ -156,20 +171,45 @@ class BodyAnimation:
         self._fade = CrossFade(agents.n, len(self.joints), np.unique(ownable), motions.transition_s)
 
     def start(self, par: PAR) -> None:
+        """Begin a PAR the scheduler granted. A looking action decides here where its glances go and
+        records what it looks at on ``par.looked_at``."""
         side = "l" if par.granted & Resource.LEFT_ARM else "r" if par.granted & Resource.RIGHT_ARM else ""
         look = self.motions.by_action[par.action].look
         speed, amplitude = self.catalog.actions[par.action].manner.factors(self.agents.params[par.agent])
-        points = np.zeros((0, 3))
+        points, tracks = np.zeros((0, 3)), np.zeros(0, dtype=int)
         if look is not None:
-            known = [self.objects[o] for o in par.objects if o in self.objects]
-            n_random = max(look.glances - len(known), 0)
-            yaw = self.walk.heading_rad[par.agent] + amplitude * self.rng.uniform(*look.yaw_rad, n_random)
-            pitch = amplitude * self.rng.uniform(*look.pitch_rad, n_random)
-            eye = self.walk.root_m[par.agent] + [0.0, 0.0, 0.7 * self.sk.height_m - self.walk.root_z[par.agent]]
-            drawn = eye + look.distance_m * np.column_stack(
-                [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
-            points = np.vstack([np.array(known).reshape(-1, 3), drawn])
-        self.running[par.action].add(par, side, points, speed, amplitude)
+            points, tracks, par.looked_at = self._aim(par, look, amplitude)
+        self.running[par.action].add(par, side, points, tracks, speed, amplitude)
+
+    def _aim(self, par: PAR, look: LookMotion, amplitude: float) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        """Where the glances of a starting look go: world points (n_glances, 3), the agent each follows
+        (n_glances,) or -1, and the names of what it looks at (``"agent 3"`` for a pedestrian). The objects
+        the PAR names, one glance each; else, glance by glance, what is near (``attention``) or a point
+        drawn about the heading, its angles scaled by the manner's amplitude (§3.3)."""
+        named = [o for o in par.objects if o in self.objects]
+        if named:
+            return (np.array([self.objects[o] for o in named]), np.full(len(named), -1),
+                    tuple(dict.fromkeys(named)))
+        agent, walk, n_objects = par.agent, self.walk, len(self._object_names)
+        picks = np.full(look.glances, attention.NOTHING)
+        if look.near is not None:
+            on_objects, on_agents = attention.weights(look.near, agent, walk.root_m, walk.heading_rad,
+                                                      walk.speed_m_s, self._objects_m)
+            picks = attention.choose(look.near, look.glances, np.concatenate([on_objects, on_agents]), self.rng)
+        drawn, on_object = picks == attention.NOTHING, (picks >= 0) & (picks < n_objects)
+        tracks = np.where(picks >= n_objects, picks - n_objects, -1)
+        n_random = int(drawn.sum())
+        yaw = walk.heading_rad[agent] + amplitude * self.rng.uniform(*look.yaw_rad, n_random)
+        pitch = amplitude * self.rng.uniform(*look.pitch_rad, n_random)
+        eye_m = np.array([0.0, 0.0, 0.7 * self.sk.height_m])  # until the first pose puts a follower on a head
+        points = np.empty((look.glances, 3))
+        points[drawn] = walk.root_m[agent] + eye_m - [0.0, 0.0, walk.root_z[agent]] + look.distance_m * \
+            np.column_stack([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
+        points[on_object] = self._objects_m[picks[on_object]]
+        followed = tracks >= 0
+        points[followed] = walk.root_m[tracks[followed]] * [1.0, 1.0, 0.0] + eye_m
+        names = [self._object_names[k] if k < n_objects else f"agent {k - n_objects}" for k in picks[picks >= 0]]
+        return points, tracks, tuple(dict.fromkeys(names))
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         return self.walk.root_m, self.walk.heading_rad
@@ -221,8 +261,10 @@ class BodyAnimation:
         if framed:
             # Hand goals and gaze are solved on the nominal pose: an action aims where the segments will be
             # once blended in; the fade carries the body there.
-            need = framed[0][2].agents if len(framed) == 1 else \
-                np.unique(np.concatenate([g.agents for _, _, g in framed]))
+            # A glance that follows a pedestrian looks at its head as it is this tick (§4.2's look-at).
+            followed = [g.tracks[g.tracks >= 0] for _, m, g in framed if m.look is not None and (g.tracks >= 0).any()]
+            need = framed[0][2].agents if len(framed) == 1 and not followed else \
+                np.unique(np.concatenate([g.agents for _, _, g in framed] + followed))
             rot, pos = self.sk.fk(q[need], self.walk.root_m[need], self.walk.heading_rad[need], tuple(sorted(frames)))
             row = np.full(self.agents.n, -1)
             row[need] = np.arange(len(need))
@@ -230,6 +272,8 @@ class BodyAnimation:
                 r = row[group.agents]  # rows of this group's agents in rot and pos
                 tau = t_s - group.start_s
                 if motion.look is not None:
+                    m, g = np.nonzero(group.tracks >= 0)
+                    group.look_m[m, g] = pos[row[group.tracks[m, g]], self._head]
                     self._look(q, group, tau, rot, pos, r)
                     transition_s = self.motions.transition_s / group.speed
                     self._fade.claim(group.agents, self._head_dofs, group.ids, transition_s)

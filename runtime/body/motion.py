@@ -1,7 +1,8 @@
 """How each action moves the body (paper §4.2): the ``motion`` entries of ``configs/actions.yaml``.
 
 A motion is a set of goals, each relative to a body segment or site: hand goals (keys
-visited in turn), a fixed head pose, look-at glances, a torso turn. Offsets and sites
+visited in turn), a fixed head pose, look-at glances (at what is near, ``attention.py``),
+a torso turn. Offsets and sites
 are written for the left side and mirrored when the scheduler grants the right arm.
 Times and extents are those of an agent whose manner is plain; the animation scales them
 by each agent's (§3.3, ``runtime/behaviour/manner.py``).
@@ -18,6 +19,7 @@ from runtime.base import config
 from runtime.behaviour.catalog import Catalog
 from runtime.base.config import Node
 from runtime.behaviour.resources import ARMS, Resource, labels, union
+from .attention import Near, load_near
 from .skeleton import Skeleton
 
 
@@ -41,6 +43,7 @@ class LookMotion:
     yaw_rad: tuple[float, float]    # range relative to the heading, left positive
     pitch_rad: tuple[float, float]  # range, down positive
     distance_m: float
+    near: Near | None = None        # what near the walker draws a glance (None: nothing; only drawn points)
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,7 @@ def _head(node: Node) -> tuple[float, float]:
 
 
 def _look(node: Node) -> LookMotion:
-    node.mapping(allowed=("glances", "yaw_rad", "pitch_rad", "distance_m"))
+    node.mapping(allowed=("glances", "yaw_rad", "pitch_rad", "distance_m", "near"))
 
     def span(key: str, default: list[float]) -> tuple[float, float]:
         values = node.get(key, default)
@@ -115,4 +118,5 @@ def _look(node: Node) -> LookMotion:
         return parts[0], parts[1]
 
     return LookMotion(node.get("glances", 2).integer(1, 10), span("yaw_rad", [-1.0, 1.0]),
-                      span("pitch_rad", [-0.2, 0.2]), node.get("distance_m", 4.0).number(0.2, 100.0))
+                      span("pitch_rad", [-0.2, 0.2]), node.get("distance_m", 4.0).number(0.2, 100.0),
+                      load_near(node["near"]) if node.has("near") else None)

@@ -2,7 +2,9 @@
 
 Line 1 is the header (amble version, seed, tick rate, backend, the effective
 distribution and the agent presets); then events
-``{"t", "agent", "event", "action", "queue", "resources", "priority", "par"}``, and
+``{"t", "agent", "event", "action", "queue", "resources", "priority", "par"}`` (a ``queued`` line
+also has ``duration_s`` and the ``objects`` a planned look is told to look at; a look's
+``started`` line has ``looked_at``: the scene objects and ``"agent k"`` pedestrians it looks at), and
 ``fault`` lines from bodies that can lose joints (``kind``, ``joint``, ``servo``, ``message``);
 the last line of a run that ended normally is a ``summary`` with the expected
 event counts (the integrated firing probability of every agent and action),
@@ -64,6 +66,8 @@ class TraceWriter:
                 line["duration_s"] = round(par.duration_s, 4)
                 if par.objects:
                     line["objects"] = list(par.objects)
+            elif e.kind is EventKind.STARTED and par.looked_at:
+                line["looked_at"] = list(par.looked_at)
             self._write(line)
 
     def faults(self, t_s: float, faults: Iterable[Any]) -> None:
@@ -192,6 +196,9 @@ class _Fields:
         self.choice("queue", _QUEUES)
         self.strings("resources", _BODY_RESOURCES)
         self.integer("par")
+        for key in ("objects", "looked_at"):  # what a look was told to look at, and what it looked at
+            if key in self.record:
+                self.strings(key)
 
     def summary(self, header: dict[str, Any]) -> None:
         self.number("t")

@@ -227,6 +227,8 @@ class Executor:
                     "gives_up_in_s": round(par.queued_s + par.patience_s - t_s, 4)}
         if par.objects:
             out["objects"] = list(par.objects)
+        if par.looked_at:
+            out["looked_at"] = list(par.looked_at)
         return out
 
     def _frame(self) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from runtime import build
@@ -489,3 +491,35 @@ def test_bvh_reads_back_in_an_independent_parser(tmp_path) -> None:
             p = joints[joint.name].PositionWorld
             ours = pos[f, j] * 100  # amble x, y, z -> BVH Z, X, Y, in cm
             np.testing.assert_allclose([p.x, p.y, p.z], [ours[1], ours[2], ours[0]], atol=0.05, err_msg=joint.name)
+
+
+def test_the_head_follows_an_oncoming_pedestrian_as_it_passes() -> None:
+    # Issue 13: two walkers approach each other 1.2 m apart across; agent 0's look_around chooses agent 1
+    # (only pedestrians weigh here) and its head, from FK of the output joint targets, keeps pointing at
+    # agent 1's head as that moves: within a few degrees while it is in front, turning well to the side as
+    # it comes level. A look at the point where agent 1 was when the look started would fall behind.
+    near = replace(MOTIONS.by_action[CATALOG["look_around"].index].look.near, object_weight=0.0,
+                   glance_weight=0.0)
+    motions = replace(MOTIONS, by_action=tuple(replace(m, look=replace(m.look, near=near)) if m.look else m
+                                               for m in MOTIONS.by_action))
+    anim = BodyAnimation(SK, STYLE_FILES, motions, CATALOG, agents_of("neutral", 2), np.random.default_rng(0),
+                         start_m=np.array([[0.0, 0.0, 0.0], [8.0, 1.2, 0.0]]), heading_rad=np.array([0.0, np.pi]))
+    head = SK.joint("head")
+    errors, turns = [], []
+    par = None
+    for k in range(1, int(4.0 / DT_S)):
+        t = k * DT_S
+        if k == 15:  # both under way
+            par = _par(0, 0, "look_around", t, 3.4, Resource(0))
+            anim.start(par)
+        q, _ = anim.pose(t, DT_S)
+        rot, pos = SK.fk(q, *anim.root())
+        to = pos[1, head] - pos[0, head]
+        bearing = wrap_angle(np.arctan2(to[1], to[0]) - anim.root()[1][0])
+        if par is not None and t > par.started_s + 0.8 and t < par.started_s + par.duration_s and bearing < 0.9:
+            forward = rot[0, head] @ [1.0, 0.0, 0.0]  # the head's forward axis, toward the nose
+            errors.append(np.arccos(np.clip(forward @ to / np.linalg.norm(to), -1.0, 1.0)))
+            turns.append(np.arctan2(forward[1], forward[0]) - anim.root()[1][0])
+    assert par.looked_at == ("agent 1",)
+    assert len(errors) > 30 and max(errors) < np.radians(3.0), np.degrees(max(errors))
+    assert max(turns) > 0.8  # the head really turned toward it as it came level (rad, left of the heading)
