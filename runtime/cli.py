@@ -93,6 +93,8 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--timeline", metavar="PNG", help="draw the timeline to this PNG")
     report.add_argument("--show-agents", metavar="LIST", help="agents to draw, e.g. 0,1,2 (default first 4)")
     report.add_argument("--until", type=float, metavar="S", help="draw the timeline up to this time")
+    report.add_argument("--people", type=int, metavar="N", help="a flowing crowd's trace: list the first N people "
+                        "one by one (default 20; the line per preset counts them all)")
 
     bench = sub.add_parser("bench", help="run the benchmarks (from a source checkout, as make bench does)")
     bench.add_argument("which", nargs="*", default=list(BENCHMARKS), metavar="NAME",
@@ -549,11 +551,13 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from runtime.output.files import check_writable
-    from runtime.output.report import summarize, timeline
+    from runtime.output.report import PEOPLE_SHOWN, summarize, timeline
     from runtime.output.trace import read_trace
 
     if args.until is not None and not 0 < args.until < float("inf"):
         raise InputError(f"--until {args.until:g}: expected a time in s > 0 (the timeline starts at 0 s)")
+    if args.people is not None and args.people < 0:
+        raise InputError(f"--people {args.people}: expected a number of people to list, 0 or more")
     if args.timeline:
         check_writable(args.timeline, "--timeline", _PNG)
     else:
@@ -561,7 +565,10 @@ def _report(args: argparse.Namespace) -> int:
             if value is not None:
                 _warn(f"{option} applies to --timeline only: no timeline is drawn; add --timeline PATH.png")
     header, events, summary = read_trace(args.trace)
-    print(summarize(header, events, summary))
+    people = args.people if args.people is not None else PEOPLE_SHOWN
+    if args.people is not None and not any(e["event"] == "entered" for e in events):
+        _warn("--people applies to a flowing crowd's trace (entered lines) only: this one has none")
+    print(summarize(header, events, summary, people))
     if args.timeline:
         agents = None
         if args.show_agents:

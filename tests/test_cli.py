@@ -514,6 +514,95 @@ def test_report_chi_square_on_known_counts(amble, tmp_path: Path) -> None:
     assert float(overall.group(3)) == pytest.approx(stats.chi2.sf(4.9, 4), abs=5e-4)  # 0.298
 
 
+# A flowing crowd's trace, by hand: two agent slots; person 0 (sad) leaves slot 0 at 30 s and person 2
+# (happy) takes it; person 1 (happy) stays in slot 1 to the end (60 s).
+CROWD_HEADER = {"format": "amble-trace/1", "amble": "test", "seed": 0, "rate_hz": 10.0, "backend": "none",
+                "n_agents": 2, "presets": ["sad", "happy"], "actions": ACTIONS, "illustrative": False,
+                "initial_rates_hz": {a: 0.0 for a in ACTIONS}}
+PARAMS = {"happy": 0.1, "sad": 0.8, "angry": 0.0, "fear": 0.1, "tiredness": 0.2, "boredom": 0.0, "itch_head": 0.0,
+          "itch_body": 0.0, "speaking": 0.0, "listening": 0.0}
+
+
+def _entered(t: float, slot: int, person: int, preset: str) -> dict[str, Any]:
+    return {"t": t, "agent": slot, "event": "entered", "person": person, "preset": preset, "params": PARAMS,
+            "role": "walking", "dominant": "right", "handedness": 0.8, "at_m": [-20.0, -1.0], "heading_deg": 0.0}
+
+
+def _action(t: float, slot: int, kind: str, par: int) -> dict[str, Any]:
+    return {"t": t, "agent": slot, "event": kind, "action": "look_around", "queue": "subconscious",
+            "resources": ["head"], "priority": 1.0, "par": par}
+
+
+def crowd_lines() -> list[dict[str, Any]]:
+    return [CROWD_HEADER, _entered(0.0, 0, 0, "sad"), _entered(0.0, 1, 1, "happy"),
+            _action(2.0, 0, "started", 0), _action(3.0, 1, "started", 1), _action(5.0, 0, "finished", 0),
+            _action(9.0, 0, "started", 2), _action(10.0, 0, "gave_up", 3), _action(12.0, 1, "started", 4),
+            _action(20.0, 1, "started", 5),
+            {"t": 30.0, "agent": 0, "event": "left", "person": 0, "at_m": [20.0, -1.0]},
+            _entered(30.0, 0, 2, "happy"), _action(30.0, 0, "finished", 2),  # after the entry: person 2's
+            _action(40.0, 0, "started", 6),
+            {"t": 60.0, "event": "summary", "expected": {a: 0.0 for a in ACTIONS}, "ticks": 600, "overruns": 0}]
+
+
+def write_lines(path: Path, records: list[dict[str, Any]]) -> Path:
+    path.write_text("".join(json.dumps(r) + "\n" for r in records), encoding="utf-8")
+    return path
+
+
+def test_report_counts_a_flowing_crowd_per_person(amble, tmp_path: Path) -> None:
+    out = ok(amble("report", write_lines(tmp_path / "crowd.jsonl", crowd_lines()))).stdout
+    assert "people: 3 passed (1 left, 2 still on the walkway)" in out
+    lines = out.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.split()[:2] == ["person", "slot"])
+    rows = [line.split() for line in lines[head + 1:head + 4]]
+    # person, slot, preset, entered, left, on the walkway, started, per minute, given up
+    assert rows[0] == ["0", "0", "sad", "0.0", "30.0", "30.0", "2", "4.0", "1"]
+    assert rows[1] == ["1", "1", "happy", "0.0", "still", "there", "60.0", "3", "3.0", "0"]
+    assert rows[2] == ["2", "0", "happy", "30.0", "still", "there", "30.0", "1", "2.0", "0"]
+    by_preset = {line.split()[0]: line.split()[1:] for line in lines[lines.index(next(
+        line for line in lines if line.startswith("by preset"))) + 1:]}
+    assert by_preset == {"sad": ["1", "30.0", "4.0", "1"], "happy": ["2", "45.0", "2.7", "0"]}  # 4 in 90 s
+
+    short = ok(amble("report", tmp_path / "crowd.jsonl", "--people", "1")).stdout
+    assert "(the first 1 of 3 people; amble report --people N lists more)" in short
+    assert short.count("still there") == 0 and "by preset" in short
+
+    # Without its entered and left lines the same trace reports exactly as before: the same table, no people.
+    plain = [r for r in crowd_lines() if r.get("event") not in ("entered", "left")]
+    before = ok(amble("report", write_lines(tmp_path / "plain.jsonl", plain))).stdout
+    assert "people" not in before and out.startswith(before.rstrip("\n") + "\n\npeople: ")
+
+
+MALFORMED_PEOPLE = [
+    ("entered-no-person", 2, lambda r: r.pop("person"), ("person", "missing")),
+    ("entered-params-list", 2, lambda r: r.update(params=[0.1, 0.8]), ("params", "mapping")),
+    ("entered-hand-up", 3, lambda r: r.update(dominant="up"), ("dominant", "'up'", "left, right")),
+    ("entered-at-3d", 2, lambda r: r.update(at_m=[1.0, 2.0, 0.0]), ("at_m", "[x, y]")),
+    ("entered-slot-out-of-range", 3, lambda r: r.update(agent=2), ("agent", "0..1")),
+    ("entered-twice", 12, lambda r: r.update(person=1), ("person", "not entered before", "1")),
+    ("left-someone-else", 11, lambda r: r.update(person=1), ("person", "agent slot 0 (0)", "1")),
+]
+
+
+@pytest.mark.parametrize("case", MALFORMED_PEOPLE, ids=[c[0] for c in MALFORMED_PEOPLE])
+def test_report_refuses_a_malformed_person_line(amble, tmp_path: Path, case: tuple) -> None:
+    _, line, edit, fragments = case
+    records = crowd_lines()
+    edit(records[line - 1])
+    trace = write_lines(tmp_path / "bad.jsonl", records)
+    errors = error_lines(amble("report", trace))
+    assert len(errors) == 1 and f"{trace}: line {line}: " in errors[0], errors
+    for fragment in fragments:
+        assert fragment in errors[0], (fragment, errors[0])
+
+
+def test_report_people_option_mistakes(amble, tmp_path: Path) -> None:
+    crowd = write_lines(tmp_path / "crowd.jsonl", crowd_lines())
+    assert "--people -1" in error_lines(amble("report", crowd, "--people", "-1"))[0]
+    plain = write_lines(tmp_path / "plain.jsonl", [r for r in crowd_lines() if r.get("event") not in ("entered", "left")])
+    proc = ok(amble("report", plain, "--people", "5"))
+    assert "amble: warning: --people applies to a flowing crowd's trace" in proc.stderr
+
 @pytest.mark.parametrize("command", ["check", "report"])
 def test_output_into_a_closed_pipe_is_not_a_traceback(tmp_path: Path, amble, command: str) -> None:
     """`amble check | head -1`: the reader leaves early; amble must not answer with a traceback."""

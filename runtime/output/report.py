@@ -6,11 +6,17 @@ freedom per action, and overall over all actions). The expected count is the
 trace's summary (the integrated firing probability of every agent, exact even
 while agent state drifts); a run killed before its summary falls back to the
 header's initial rates times the span of the trace.
+
+A flowing crowd's trace (``entered`` and ``left`` lines) also gets a section per
+person: how many passed, a table of the first people (slot, preset, when they
+entered and left, time on the walkway, actions started and given up), and a line
+per preset over all of them.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +27,13 @@ from .plot import save
 from runtime.behaviour.resources import SINGLE, Resource
 
 _LOW_EXPECTED = 5.0  # below this the chi-square approximation is rough; the table says so
+PEOPLE_SHOWN = 20  # people listed one by one in a crowd's per-person table, unless asked otherwise
 
 
-def summarize(header: dict[str, Any], events: list[dict[str, Any]], summary: dict[str, Any] | None) -> str:
-    """The report table as text."""
+def summarize(header: dict[str, Any], events: list[dict[str, Any]], summary: dict[str, Any] | None,
+              people: int = PEOPLE_SHOWN) -> str:
+    """The report table as text; with ``entered`` lines (a flowing crowd) also the per-person section,
+    listing the first ``people`` people one by one."""
     actions = header["actions"]
     counts = {kind: Counter(e["action"] for e in events if e["event"] == kind)
               for kind in ("sampled", "started", "finished", "gave_up")}
@@ -65,7 +74,63 @@ def summarize(header: dict[str, Any], events: list[dict[str, Any]], summary: dic
                      + ("; ..." if len(faults) > 5 else "") + ")")
     if any(0 < float(expected.get(a, 0)) < _LOW_EXPECTED for a in actions):
         lines.append(f"* expected count below {_LOW_EXPECTED:g}: the p-value is a rough approximation")
+    if any(e["event"] == "entered" for e in events):
+        lines += ["", *_people(events, span_s, people)]
     return "\n".join(lines)
+
+
+@dataclass
+class _Person:
+    person: int
+    slot: int
+    preset: str
+    entered_s: float
+    left_s: float | None = None  # None: still on the walkway when the trace ends
+    started: int = 0
+    gave_up: int = 0
+
+    def on_walkway_s(self, end_s: float) -> float:
+        return (self.left_s if self.left_s is not None else end_s) - self.entered_s
+
+
+def _per_minute(count: int, seconds: float) -> str:
+    return f"{60.0 * count / seconds:.1f}" if seconds > 0 else "-"
+
+
+def _people(events: list[dict[str, Any]], end_s: float, shown: int) -> list[str]:
+    """The per-person section: an agent slot's events between one person's entered line and the next's
+    are that person's."""
+    people: list[_Person] = []
+    holder: dict[int, _Person] = {}  # agent slot -> the person in it
+    for e in events:
+        kind = e["event"]
+        if kind == "entered":
+            holder[e["agent"]] = _Person(e["person"], e["agent"], e["preset"], e["t"])
+            people.append(holder[e["agent"]])
+        elif kind == "left" and e["agent"] in holder:
+            holder[e["agent"]].left_s = e["t"]
+        elif kind in ("started", "gave_up") and e["agent"] in holder:
+            person = holder[e["agent"]]
+            person.started += kind == "started"
+            person.gave_up += kind == "gave_up"
+    gone = sum(p.left_s is not None for p in people)
+    lines = [f"people: {len(people)} passed ({gone} left, {len(people) - gone} still on the walkway)",
+             f"{'person':>7}{'slot':>6}  {'preset':<12}{'entered s':>10}{'left s':>13}{'walkway s':>11}"
+             f"{'started':>9}{'per min':>9}{'gave up':>9}"]
+    for p in people[:shown]:
+        time_s = p.on_walkway_s(end_s)
+        left = f"{p.left_s:.1f}" if p.left_s is not None else "still there"
+        lines.append(f"{p.person:>7}{p.slot:>6}  {p.preset:<12}{p.entered_s:>10.1f}{left:>13}{time_s:>11.1f}"
+                     f"{p.started:>9}{_per_minute(p.started, time_s):>9}{p.gave_up:>9}")
+    if len(people) > shown:
+        lines.append(f"(the first {shown} of {len(people)} people; amble report --people N lists more)")
+    lines.append(f"{'by preset':<21}{'people':>8}{'mean walkway s':>16}{'started per min':>17}{'gave up':>9}")
+    for preset in dict.fromkeys(p.preset for p in people):
+        mine = [p for p in people if p.preset == preset]
+        total_s = sum(p.on_walkway_s(end_s) for p in mine)
+        lines.append(f"  {preset:<19}{len(mine):>8}{total_s / len(mine):>16.1f}"
+                     f"{_per_minute(sum(p.started for p in mine), total_s):>17}{sum(p.gave_up for p in mine):>9}")
+    return lines
 
 
 def timeline(header: dict[str, Any], events: list[dict[str, Any]], png: str | Path,

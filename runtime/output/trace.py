@@ -6,6 +6,10 @@ distribution and the agent presets); then events
 also has ``duration_s`` and the ``objects`` a planned look is told to look at; a look's
 ``started`` line has ``looked_at``: the scene objects and ``"agent k"`` pedestrians it looks at), and
 ``fault`` lines from bodies that can lose joints (``kind``, ``joint``, ``servo``, ``message``);
+in a flowing crowd, ``entered`` and ``left`` lines for each person taking or leaving an agent slot
+(``person``, ``at_m``; an entered line also ``preset``, ``params``, ``role``, ``dominant``,
+``handedness``, ``heading_deg``): the events of a slot between one person's entered line and the
+next's are that person's;
 the last line of a run that ended normally is a ``summary`` with the expected
 event counts (the integrated firing probability of every agent and action),
 which ``amble report`` tests the observed counts against. The writer flushes
@@ -125,10 +129,28 @@ def read_trace(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], 
         _Fields(path, number, summary).summary(header)
     for number, record in body:
         _Fields(path, number, record).event(header)
+    _check_people(path, body)
     return header, [record for _, record in body], summary
 
 
+def _check_people(path: Path, body: list[tuple[int, dict[str, Any]]]) -> None:
+    """Across lines: no person enters twice, and a left line names the person its agent slot holds."""
+    holder: dict[int, int] = {}  # agent slot -> the person in it
+    entered: set[int] = set()
+    for number, record in body:
+        kind, slot = record["event"], record.get("agent")
+        if kind == "entered":
+            if record["person"] in entered:
+                raise _Fields(path, number, record).bad("person", "a person not entered before")
+            entered.add(record["person"])
+            holder[slot] = record["person"]
+        elif kind == "left" and holder.get(slot) != record["person"]:
+            raise _Fields(path, number, record).bad(
+                "person", f"the person in agent slot {slot} ({holder.get(slot, 'none entered')})")
+
+
 _QUEUES = ("planned", "subconscious")
+_PEOPLE = ("entered", "left")  # a person taking or leaving an agent slot (a flowing crowd)
 _BODY_RESOURCES = tuple(r.label for r in SINGLE if r is not Resource.LEGS)
 
 
@@ -144,11 +166,22 @@ class _Fields:
         return InputError(f"{self.path}: line {self.line}: {key}: expected {expected}, got {found} "
                           "(was the trace edited? write it anew with amble run)")
 
-    def number(self, key: str, lo: float = 0.0, lo_open: bool = False) -> None:
+    def number(self, key: str, lo: float = 0.0, lo_open: bool = False, hi: float | None = None) -> None:
         v = self.record.get(key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo \
-                or (lo_open and v == lo):
-            raise self.bad(key, f"a number {'>' if lo_open else '>='} {lo:g}")
+                or (lo_open and v == lo) or (hi is not None and v > hi):
+            bound = f" and <= {hi:g}" if hi is not None else ""
+            raise self.bad(key, f"a number {'>' if lo_open else '>='} {lo:g}{bound}")
+
+    def point(self, key: str) -> None:
+        v = self.record.get(key)
+        if not isinstance(v, list) or len(v) != 2 or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+            raise self.bad(key, "[x, y] in m")
+
+    def string(self, key: str, what: str) -> None:
+        if not isinstance(self.record.get(key), str) or not self.record[key]:
+            raise self.bad(key, what)
 
     def integer(self, key: str, lo: int = 0, hi: int | None = None) -> None:
         v = self.record.get(key)
@@ -184,7 +217,7 @@ class _Fields:
 
     def event(self, header: dict[str, Any]) -> None:
         kinds = [k.value for k in EventKind]
-        self.choice("event", [*kinds, "fault"])
+        self.choice("event", [*kinds, "fault", *_PEOPLE])
         self.number("t")
         if self.record["event"] == "fault":
             for key in ("kind", "joint"):
@@ -192,6 +225,9 @@ class _Fields:
                     raise self.bad(key, "a string")
             return
         self.integer("agent", 0, header["n_agents"] - 1)
+        if self.record["event"] in _PEOPLE:
+            self.person()
+            return
         self.choice("action", header["actions"])
         self.choice("queue", _QUEUES)
         self.strings("resources", _BODY_RESOURCES)
@@ -199,6 +235,23 @@ class _Fields:
         for key in ("objects", "looked_at"):  # what a look was told to look at, and what it looked at
             if key in self.record:
                 self.strings(key)
+
+    def person(self) -> None:
+        """An entered or left line: a person taking or leaving an agent slot."""
+        self.integer("person")
+        self.point("at_m")
+        if self.record["event"] == "left":
+            return
+        self.string("preset", "a preset name")
+        params = self.record.get("params")
+        if not isinstance(params, dict) or not params or not all(
+                isinstance(k, str) and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for k, v in params.items()):
+            raise self.bad("params", "a mapping of the agent parameters to numbers")
+        self.string("role", "a role name")
+        self.choice("dominant", ("left", "right"))
+        self.number("handedness", hi=1.0)
+        self.number("heading_deg", lo=-360.0, hi=360.0)
 
     def summary(self, header: dict[str, Any]) -> None:
         self.number("t")
