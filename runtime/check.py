@@ -99,7 +99,12 @@ class Checker:
     def loader(self, kind: str) -> Callable[[Path], object]:
         """The runtime's own loader of a kind, as a function of the path."""
         from runtime.behaviour import agent, catalog, distribution, modulation, script
-        from runtime.body import skeleton, style
+        from runtime.body import motion, skeleton, style
+
+        def actions(path: Path) -> object:
+            loaded = catalog.load_catalog(path)
+            motion.load_motions(loaded, skeleton.load_body(), path)  # how each moves, what a look goes to
+            return loaded
 
         def walk(path: Path) -> object:
             from runtime.body.walk import load_walk
@@ -118,7 +123,7 @@ class Checker:
             return load_scene(path)
 
         return {
-            "actions": catalog.load_catalog,
+            "actions": actions,
             "modulation": lambda p: modulation.load_modulation(self.catalog(), p),
             "physiology": agent.load_physiology,
             "walk": walk,
