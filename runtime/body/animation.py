@@ -35,10 +35,10 @@ from runtime.behaviour.catalog import Catalog
 from runtime.behaviour.par import PAR
 from runtime.behaviour.resources import Resource
 
+from . import attention
 from .blend import CrossFade, smoothstep
 from .ik import look_at, swivel_direction, two_bone
 from .joints import JointSpec
-from . import attention
 from .motion import LookMotion, Motion, Motions
 from .skeleton import Skeleton, joint_angles
 from .style import Styles
