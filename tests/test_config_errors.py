@@ -115,6 +115,12 @@ CASES = [
     ("actions-manner-unknown-factor", "actions.yaml", "actions.yaml",
      _set("actions", "yawn", "manner", "size", value={"sad": 0.5}), "actions.yawn.manner.size",
      ("'size'", "speed", "amplitude"), None),
+    ("actions-look-near-negative-range", "actions.yaml", "actions.yaml",
+     _set("actions", "look_around", "motion", "look", "near", "range_m", value=-10.0),
+     "actions.look_around.motion.look.near.range_m", ("> 0", "-10"), None),
+    ("actions-look-near-unknown-key", "actions.yaml", "actions.yaml",
+     _set("actions", "look_around", "motion", "look", "near", "range", value=10.0),
+     "actions.look_around.motion.look.near.range", ("'range'", "range_m", "glance_weight"), None),
     ("physiology-negative-tau", "physiology.yaml", "physiology.yaml",
      _set("growth_tau_s", "boredom", value=-240.0), "growth_tau_s.boredom", ("> 0", "-240"), None),
     ("walk-unknown-parameter", "walk.yaml", "walk.yaml",
@@ -513,6 +519,7 @@ HAND_EDITS = [
     ("event-unknown-resource", 3, _set("resources", value=["tail"]), ("line 3", "resources", "head")),
     ("event-unknown-kind", 3, _set("event", value="danced"), ("line 3", "event", "'danced'", "sampled")),
     ("event-no-par", -1, lambda r: r.pop("par"), ("par", "missing")),
+    ("event-looked-at-text", 3, _set("looked_at", value="kiosk"), ("line 3", "looked_at", "list of names", "'kiosk'")),
     ("summary-expected-list", 0, _set("expected", value=[1, 2]), ("expected", "[1, 2]")),
 ]
 
