@@ -226,10 +226,11 @@ class Runtime:
     def tick(self, steps: int = 1) -> list[Event]:
         """Advance by ``steps`` periods as one tick. Returns this tick's events.
 
-        Raises AmbleError when the runtime has a backend and is not open, or steps is not a whole number >= 1."""
+        Raises AmbleError when the runtime has a backend or a navigation and is not open, or steps is not a
+        whole number >= 1."""
         if isinstance(steps, bool) or not isinstance(steps, Integral) or steps < 1:
             raise AmbleError(f"tick: steps must be a whole number of periods, at least 1, got {steps!r}")
-        if self.backend is not None and not self._open:
+        if (self.backend is not None or self.navigation is not None) and not self._open:
             raise AmbleError("open the runtime before ticking it (Runtime.open, or use it in a with block)")
         self._k += steps
         dt_s, t_s = steps * self.period_s, self.t_s

@@ -129,7 +129,7 @@ def test_look_around_targets_are_near_when_it_starts(tmp_path: Path) -> None:
     # pedestrian oncoming.
     from runtime.output.trace import read_trace
 
-    rt = build("worried", 6, seed=1, backend=None, scene="sidewalk")  # slots 2 and 4 walk the other way
+    rt = build("worried", 6, seed=1, backend=None, scene="sidewalk").open()  # slots 2 and 4 walk the other way
     rt.trace = TraceWriter(tmp_path / "t.jsonl", rt.header(1, "none"), rt.behaviour.catalog.names)
     near = rt.animation.motions.by_action[rt.behaviour.catalog.index("look_around")].look.near
     objects = rt.animation.objects
@@ -162,7 +162,7 @@ def test_look_around_targets_are_near_when_it_starts(tmp_path: Path) -> None:
 def test_a_planned_look_at_a_named_object_keeps_looking_at_it() -> None:
     # The sign is beyond the range of what draws a look by itself; told to look at it, the look does, for
     # its whole run: the head's forward axis (FK of the joint targets) on the sign's look point.
-    rt = build("neutral", 1, seed=2, backend=None, scene="sidewalk")
+    rt = build("neutral", 1, seed=2, backend=None, scene="sidewalk").open()  # opens the crowd's navigation
     sign = rt.animation.objects["sign"]
     skeleton, head = rt.animation.sk, rt.animation.sk.joint("head")
     queued = rt.plan(0, "look_around", duration_s=3.0, target="sign")

@@ -233,7 +233,8 @@ def test_a_scene_places_the_agents_and_names_the_look_around_targets() -> None:
     rt = build("neutral", 8, seed=1, scene="sidewalk", backend=None)
     assert rt.behaviour.sampler.environment == tuple(scene.objects_m)
     assert rt.animation.objects.keys() == scene.objects_m.keys()
-    np.testing.assert_allclose(rt.animation.root()[0][:, :2], start_m[:, :2])
+    slots = len(scene.slots_m)  # the first people stand on the start slots, the crowd places the rest
+    np.testing.assert_allclose(rt.animation.root()[0][:slots, :2], start_m[:slots, :2])
 
 
 def test_a_rendered_frame_shows_the_puppet() -> None:
@@ -332,11 +333,12 @@ def test_the_labels_of_pedestrians_side_by_side_do_not_overlap_on_a_rendered_fra
 
 def test_the_sidewalk_camera_keeps_the_pedestrians_it_follows_readable() -> None:
     # At 640x480, every pedestrian the camera follows that is wholly in the shot stands 120 px or taller,
-    # measured on rendered frames (pybullet's segmentation mask of each puppet) at 5, 10, 15 and 20 s.
+    # measured on rendered frames (pybullet's segmentation mask of each puppet) at 5, 10, 15 and 20 s: the
+    # demo's shot, which keeps the speaker (agent 5) in the middle.
     rt = build("happy,sad,neutral,worried,angry,speaker", 6, seed=1, scene="sidewalk", backend="sim").open()
     heights = []
     try:
-        renderer = Renderer(rt.backend, (640, 480))
+        renderer = Renderer(rt.backend, (640, 480), follow=5)
         for _ in range(4):
             for _ in range(150):
                 rt.tick()
@@ -352,6 +354,7 @@ def test_the_sidewalk_camera_keeps_the_pedestrians_it_follows_readable() -> None
                 whole = len(rows) and rows.min() > 0 and rows.max() < 479 and cols.min() > 0 and cols.max() < 639
                 if followed[k] and whole:
                     heights.append(int(rows.max() - rows.min()))
+                assert k != 5 or whole, "the speaker left the shot"
     finally:
         rt.close()
     assert len(heights) >= 8, heights  # most of the followed group stays in the shot
