@@ -9,6 +9,11 @@ sidewalk's; each body is taken to be exactly where its JuPedSim agent is (no bod
 what navigation costs by itself). Then the whole tick (runtime + animation + navigation, no
 backend) for the same crowds, so a reader sees which part of the crowd's cost is navigation.
 Control rate 30 Hz; microseconds per tick, best of three passes.
+
+Flow: the sidewalk itself for ten simulated minutes with 20 and 40 pedestrians (runtime,
+animation, navigation; no physics), measured from the walks' pelvis positions: how many
+people passed, the closest two pelvis centres ever came, and the share of person-seconds
+spent closer than 0.3 m to someone.
 """
 
 from __future__ import annotations
@@ -76,9 +81,28 @@ def full_us(scene: Scene, n: int, ticks: int) -> float:
     return (time.perf_counter() - began) / ticks * 1e6
 
 
+def flow(n: int, seconds: float, seed: int = 1) -> tuple[int, float, float, int]:
+    """People passed, the smallest pelvis distance (m), the share of person-ticks within 0.3 m of someone,
+    ticks a slot waited for room at an entrance."""
+    rt = build("neutral,happy,sad,worried,angry,speaker", n, seed=seed, rate_hz=RATE_HZ, backend=None,
+               scene="sidewalk")
+    closest, close, rows = np.inf, 0, np.arange(n)
+    with rt:
+        for _ in range(int(seconds * RATE_HZ)):
+            rt.tick()
+            xy = rt.animation.root()[0][:, :2]
+            apart = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+            apart[rows, rows] = np.inf
+            closest = min(closest, float(apart.min()))
+            close += int((apart.min(axis=1) < 0.3).sum())
+    return int(rt.person.max()) + 1, closest, close / (n * int(seconds * RATE_HZ)), rt.navigation.waits
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
+    parser.add_argument("--flow", type=int, nargs="*", default=[20, 40], help="pedestrians on the sidewalk")
+    parser.add_argument("--minutes", type=float, default=10.0)
     args = parser.parse_args()
     base = load_scene("sidewalk")
     print(f"crowd navigation (JuPedSim {base.crowd.model}), {RATE_HZ:g} Hz ticks, density of 40 on 60 m x 3.9 m")
@@ -89,6 +113,11 @@ def main() -> None:
         nav, left = min(navigation_us(scene, n, TICKS.get(n, 60)) for _ in range(3))
         whole = min(full_us(scene, n, FULL_TICKS.get(n, 15)) for _ in range(3))
         print(f"{n:>12}{nav:>20,.0f}{nav / n:>15.1f}{whole:>15,.0f}{nav / whole:>17.0%}{left:>6}")
+    print(f"\nflow: the sidewalk for {args.minutes:g} simulated minutes, pelvis positions of the walks")
+    print(f"{'pedestrians':>12}{'people passed':>15}{'closest m':>11}{'within 0.3 m':>14}{'waits':>7}")
+    for n in args.flow:
+        people, closest, close, waits = flow(n, 60.0 * args.minutes)
+        print(f"{n:>12}{people:>15}{closest:>11.2f}{close:>14.3%}{waits:>7}")
 
 
 if __name__ == "__main__":
