@@ -86,16 +86,19 @@ def flow(n: int, seconds: float, seed: int = 1) -> tuple[int, float, float, int]
     ticks a slot waited for room at an entrance."""
     rt = build("neutral,happy,sad,worried,angry,speaker", n, seed=seed, rate_hz=RATE_HZ, backend=None,
                scene="sidewalk")
-    closest, close, rows = np.inf, 0, np.arange(n)
+    closest, close, waited, rows = np.inf, 0, 0, np.arange(n)
     with rt:
         for _ in range(int(seconds * RATE_HZ)):
             rt.tick()
             xy = rt.animation.root()[0][:, :2]
             apart = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
             apart[rows, rows] = np.inf
+            empty = rt.navigation.waiting  # a slot waiting for room at an entrance holds no one
+            apart[empty], apart[:, empty] = np.inf, np.inf
             closest = min(closest, float(apart.min()))
             close += int((apart.min(axis=1) < 0.3).sum())
-    return int(rt.person.max()) + 1, closest, close / (n * int(seconds * RATE_HZ)), rt.navigation.waits
+            waited += int(empty.sum())
+    return int(rt.person.max()) + 1, closest, close / (n * int(seconds * RATE_HZ)), waited
 
 
 def main() -> None:

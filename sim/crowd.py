@@ -10,7 +10,9 @@ a body turns, slows and overtakes. The JuPedSim agent waits for its body when it
 (its desired speed falls with the lead), so the two stay together and JuPedSim's model
 keeps the bodies apart. A pedestrian who reaches an exit leaves; its slot is taken at once
 by a newcomer at an end's entrance, where there is room (``Steering.entered``), so the
-crowd keeps its number of people on the walkway for as long as the run goes on.
+crowd keeps its number of people on the walkway for as long as the run goes on. Until an
+entrance has room (rarely more than a tick) the one who left walks on, off the end of the
+walkway, out of everyone's way.
 
 Reading the config needs shapely (to check the polygons), not JuPedSim; ``open`` imports
 JuPedSim.
@@ -50,6 +52,7 @@ class Follow:
     turn_time_s: float      # s; a heading error of e rad asks for e / this rad/s
     lead_m: float           # m; the agent walks freely while at most this far ahead of its body
     hold_m: float           # m; ... and stops when lead_m + this ahead
+    turning_pace: float     # while its body turns, the agent walks at cos(heading error) of its pace, at least this
 
 
 @dataclass(frozen=True)
@@ -104,9 +107,10 @@ def load_crowd(node: Node) -> CrowdConfig:
         raise node["mix"].error("weights that add up to more than 0")
     presets = tuple(load_preset(name) for name in mix)
     f = node["follow"]
-    f.mapping(allowed=("position_gain_s", "aim_ahead_s", "turn_time_s", "lead_m", "hold_m"))
+    f.mapping(allowed=("position_gain_s", "aim_ahead_s", "turn_time_s", "lead_m", "hold_m", "turning_pace"))
     follow = Follow(*(f[k].number(0.0, 10.0, lo_open=True)
-                      for k in ("position_gain_s", "aim_ahead_s", "turn_time_s", "lead_m", "hold_m")))
+                      for k in ("position_gain_s", "aim_ahead_s", "turn_time_s", "lead_m", "hold_m")),
+                    f["turning_pace"].number(0.0, 1.0))
     return CrowdConfig(node["model"].string(MODELS), walkable, radius, node["time_gap_s"].number(0.1, 10.0),
                        node["reaction_time_s"].number(0.01, 10.0), node["clearance_m"].number(0.0, 5.0),
                        node["start_spacing_m"].number(0.0, 100.0), tuple(ends), presets, weights / weights.sum(), follow)
@@ -140,6 +144,7 @@ class Crowd:
         self._slot: dict[int, int] = {}
         self._at = np.zeros((n_agents, 2))  # JuPedSim's positions
         self._seed = 0
+        self._error = np.zeros(n_agents)
         self.waits = 0  # ticks a slot stood empty because no entrance had room (for the benchmark and status)
 
     # -- before the run ---------------------------------------------------------------------------
@@ -213,8 +218,11 @@ class Crowd:
             raise AmbleError("the crowd is not open (Runtime.open opens it)")
         f = self.cfg.follow
         fwd = np.column_stack([np.cos(heading_rad), np.sin(heading_rad)])
-        lead = np.einsum("ni,ni->n", self._at - root_xy, fwd)
-        hold = np.clip(1.0 - (lead - f.lead_m) / f.hold_m, 0.0, 1.0)
+        lead = np.einsum("ni,ni->n", self._at - root_xy, fwd)  # the JuPedSim agent waits when ahead of its body
+        # ... and while its body turns toward it (the last tick's heading error), so that it does not sidestep
+        # faster than a body can follow: the others avoid where the body is, not only where the agent went.
+        hold = np.clip(1.0 - (lead - f.lead_m) / f.hold_m, 0.0, 1.0) * np.clip(np.cos(self._error), f.turning_pace,
+                                                                               1.0)
         for agent in np.flatnonzero(self._id >= 0):
             if pace_m_s[agent] > 0:  # 0 before the walk's first tick: JuPedSim's default pace meanwhile
                 self._sim.agent(int(self._id[agent])).model.desired_speed = float(pace_m_s[agent] * hold[agent])
@@ -236,11 +244,17 @@ class Crowd:
         along = np.hypot(velocity[:, 0], velocity[:, 1]) * np.maximum(np.cos(error), 0.0)
         speed = np.maximum(along + np.einsum("ni,ni->n", lag, fwd) / f.position_gain_s, 0.0)
         turn = error / f.turn_time_s
-        waiting = self._id < 0
-        speed[waiting], turn[waiting] = 0.0, 0.0
+        self._error = error
+        waiting = self._id < 0  # who left walks on, off the end of the walkway, till a newcomer takes the slot
+        speed[waiting], turn[waiting] = np.nan, 0.0
         for c in entered:
             speed[c.agent], turn[c.agent] = 0.0, 0.0
         return Steering(speed, turn, tuple(left), tuple(entered))
+
+    @property
+    def waiting(self) -> np.ndarray:
+        """(n,) the slots that hold no one now: their person left and no entrance had room yet."""
+        return self._id < 0
 
     def _newcomers(self, root_xy: np.ndarray, rng: np.random.Generator) -> list[Newcomer]:
         """A newcomer for every empty slot, at an entrance with room (a slot finding none waits a tick)."""

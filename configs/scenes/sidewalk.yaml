@@ -99,7 +99,11 @@ crowd:                        # the pedestrians' navigation (JuPedSim) and their
     aim_ahead_s: 0.8          # s; it heads for where its agent will be this much later
     turn_time_s: 0.4          # s; a heading error of e rad asks for a turn of e / this rad/s
     lead_m: 0.2               # m; the agent walks at its body's pace while at most this far ahead of it,
-    hold_m: 0.4               # m; slowing to a stop over this much more (so the two stay together)
+    hold_m: 0.4               # m; slowing to a stop over this much more (so the two stay together),
+    turning_pace: 0.3         # and while the body turns toward it, it walks at cos(heading error) of its pace,
+                              # at least this share: it sidesteps no faster than a body can follow, so the others
+                              # avoid where the body is (measured, 40 pedestrians for 60 s, 4 seeds: closest
+                              # pelvis centres 0.37 m with it, 0.10 m without)
 
 camera:                       # follows the pedestrians walking +x (the group); the oncoming ones pass through
   fps: 15                     # video frames per second (below the control rate keeps rendering cheap)

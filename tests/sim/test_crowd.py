@@ -38,17 +38,35 @@ def crowd_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, list[dict
     return samples, lines
 
 
+def _empty(samples: dict, lines: list[dict]) -> np.ndarray:
+    """(T, n) slots holding no one: from a ``left`` line to the slot's next ``entered`` (who left walks on, off
+    the end of the walkway, while no entrance has room for a newcomer)."""
+    times, empty = samples["times"], np.zeros(samples["root_m"].shape[:2], dtype=bool)
+    gone: dict[int, float] = {}
+    for e in lines:
+        if e.get("event") == "left":
+            gone[e["agent"]] = e["t"]
+        elif e.get("event") == "entered" and e["agent"] in gone:
+            empty[(times >= gone.pop(e["agent"])) & (times < e["t"]), e["agent"]] = True
+    for agent, t in gone.items():
+        empty[times >= t, agent] = True
+    return empty
+
+
 def test_no_two_pedestrians_come_closer_than_0_3_m(crowd_run: tuple[dict, list[dict]]) -> None:
-    samples, _ = crowd_run
+    samples, lines = crowd_run
     xy = samples["root_m"][..., :2]  # (T, n, 2) pelvis centres
     apart = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1) + np.eye(xy.shape[1]) * 1e9
+    empty = _empty(samples, lines)  # nobody there
+    apart[empty] = np.inf
+    apart.transpose(0, 2, 1)[empty] = np.inf
     t, a, b = np.unravel_index(np.argmin(apart), apart.shape)
     assert apart.min() >= 0.3, f"agents {a} and {b} {apart.min():.3f} m apart at {samples['times'][t]:.2f} s"
 
 
 def test_nobody_leaves_the_walkable_area(crowd_run: tuple[dict, list[dict]]) -> None:
-    samples, _ = crowd_run
-    xy = samples["root_m"][..., :2].reshape(-1, 2)
+    samples, lines = crowd_run
+    xy = samples["root_m"][..., :2][~_empty(samples, lines)]
     outside = [p for p in xy[::7] if not WALKABLE.contains(Point(p))]
     assert not outside, f"{len(outside)} pelvis positions outside the walkway, e.g. {outside[0]}"
 
@@ -68,7 +86,7 @@ def test_everyone_who_enters_leaves_at_an_exit_or_is_still_walking(crowd_run: tu
     exits = [Polygon(end.exit_m).buffer(TELEPORT_M * 2) for end in SIDEWALK.crowd.ends]  # the body lags a little
     for person, e in left.items():
         assert any(x.contains(Point(e["at_m"])) for x in exits), f"person {person} left at {e['at_m']}: no exit there"
-    end = samples["root_m"][-1, :, :2]
+    end = samples["root_m"][-1, :, :2][~_empty(samples, lines)[-1]]
     assert all(WALKABLE.contains(Point(p)) for p in end)
 
 
