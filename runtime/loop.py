@@ -235,9 +235,8 @@ class Runtime:
         self._k += steps
         dt_s, t_s = steps * self.period_s, self.t_s
         actions = self.behaviour.catalog.actions
+        arrivals = self._navigate(dt_s, t_s, steps) if self.navigation is not None else []  # traced already
         events: list[Event] = []
-        if self.navigation is not None:
-            self._navigate(dt_s, t_s, steps, events)
         self.agents.update(dt_s)
         rates = self.rates_hz()
         for par in self.behaviour.sampler.sample(rates, dt_s, t_s, self.rng, self.agents.dominant_right,
@@ -272,11 +271,12 @@ class Runtime:
         self.stats.ticks += 1
         if self.trace is not None:
             self.trace.events(events)
-        return events
+        return arrivals + events
 
-    def _navigate(self, dt_s: float, t_s: float, steps: int, events: list[Event]) -> None:
-        """The crowd's tick: who left, who came in (a new person, drawn afresh, in the slot: its PARs
-        cancelled, its body standing at the entrance), then every walk steered after the navigation."""
+    def _navigate(self, dt_s: float, t_s: float, steps: int) -> list[Event]:
+        """The crowd's tick: who left, who came in (a new person, drawn afresh, in the slot: the PARs of the
+        one before cancelled, its body standing at the entrance), then every walk steered after the navigation.
+        Returns the cancellations, traced here: before the newcomer's ``entered`` line, as the one before's."""
         if self._k == steps and self.trace is not None:  # the first tick: the first people came in at 0
             root, heading = self.animation.root()
             for agent in range(self.agents.n):
@@ -287,8 +287,12 @@ class Runtime:
         for agent in nav.left:
             if self.trace is not None:
                 self.trace.person(t_s, agent, int(self.person[agent]), "left", root[agent, :2], None, None)
+        cancelled = []
         for c in nav.entered:
-            events += self.execution.clear(c.agent, t_s)
+            gone = self.execution.clear(c.agent, t_s)
+            cancelled += gone
+            if self.trace is not None:
+                self.trace.events(gone)
             self.animation.place(c.agent, c.at_m, c.heading_rad)
             self.agents.replace(c.agent, c.preset, self.rng)
             self.behaviour.redraw(c.agent, self.rng)
@@ -297,6 +301,7 @@ class Runtime:
                 self.trace.person(t_s, c.agent, int(self.person[c.agent]), "entered", c.at_m, c.heading_rad,
                                   self.agents.describe(c.agent))
         self.animation.steer(slice(None), nav.speed_m_s, nav.turn_rad_s)
+        return cancelled
 
     def _body_faults(self, body: LosesJoints, t_s: float) -> None:
         """A body that can lose joints (a servo rig) says which resources they serve: stop granting

@@ -126,4 +126,6 @@ def test_slots_are_reused_over_ten_minutes(tmp_path: Path) -> None:
     # A newcomer's queued and running actions are the old person's no more: all cancelled at the change.
     changes = {(e["t"], e["agent"]) for e in entered if e["t"] > 0}
     cancelled = {(e["t"], e["agent"]) for e in lines if e["event"] == "cancelled"}
-    assert cancelled <= changes
+    assert cancelled and cancelled <= changes
+    at = {(e["t"], e["agent"]): i for i, e in enumerate(lines) if e["event"] == "entered"}
+    assert all(i < at[e["t"], e["agent"]] for i, e in enumerate(lines) if e["event"] == "cancelled")  # the old one's
