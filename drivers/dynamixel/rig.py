@@ -4,7 +4,8 @@ A rig joint's angle is a weighted sum of canonical skeleton joints plus an offse
 (torso yaw = the sum of the spine yaw joints), so behaviour code drives every body
 by the same canonical names. This module loads and validates a rig once, converts
 radians to servo ticks and back (direction and zero offset), and maps the
-runtime's canonical targets onto the rig's joints each tick. It imports no servo SDK.
+runtime's canonical targets onto the rig's joints each tick (``RigMap``, a
+``runtime.body.joints.JointMap``). It imports no servo SDK.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from runtime.base import config
 from runtime.base.config import Node
 from runtime.base.errors import AmbleError
 from runtime.behaviour.resources import BY_LABEL, Resource, union
-from runtime.body.joints import JointSpec
+from runtime.body.joints import JointMap, JointSpec
 from . import tables
 
 
@@ -243,48 +244,13 @@ def load_rig(name_or_path: str | Path) -> Rig:
     return Rig(Path(path).stem, root.file, body, settings, faults, close, tuple(joints))
 
 
-class RigMap:
-    """Canonical joint targets -> rig joint targets: rig = matrix @ canonical + offset.
-
-    ``driven`` are the canonical joints the runtime writes, in its column order. A
-    canonical joint the rig needs but the runtime does not drive counts as 0 rad
-    (``missing``); a driven joint no rig joint uses is ignored (``unused``).
-    """
+class RigMap(JointMap):
+    """Canonical joint targets -> rig joint targets (``runtime.body.joints.JointMap``, from the rig's ``from``
+    and ``offset_rad``): rig = matrix @ canonical + offset. ``driven`` are the canonical joints the runtime
+    writes, in its column order."""
 
     def __init__(self, rig: Rig, driven: tuple[str, ...]) -> None:
-        column = {name: c for c, name in enumerate(driven)}
-        self.matrix = np.zeros((len(rig.joints), len(driven)))  # (n_rig, n_driven)
-        self.offset_rad = np.array([j.offset_rad for j in rig.joints])  # (n_rig,)
-        used: set[str] = set()
-        missing: list[str] = []
-        for r, joint in enumerate(rig.joints):
-            for canon, scale in joint.source.items():
-                if canon in column:
-                    self.matrix[r, column[canon]] = scale
-                    used.add(canon)
-                elif canon not in missing:
-                    missing.append(canon)
-        self.missing = tuple(missing)
-        self.unused = tuple(name for name in driven if name not in used)
-
-    def __call__(self, targets_rad: np.ndarray) -> np.ndarray:
-        """targets_rad: (n_agents, n_driven) -> (n_agents, n_rig)."""
-        return targets_rad @ self.matrix.T + self.offset_rad
-
-    def describe(self) -> str:
-        """One line for the start-up log: what the mapping could not use."""
-        parts = []
-        if self.missing:
-            parts.append(f"{len(self.missing)} canonical joint(s) the rig maps from are not driven and count "
-                         f"as 0 rad ({_abbrev(self.missing)})")
-        if self.unused:
-            parts.append(f"{len(self.unused)} driven joint(s) have no rig joint and are ignored "
-                         f"({_abbrev(self.unused)})")
-        return "; ".join(parts) if parts else "every rig joint is driven from the canonical skeleton"
-
-
-def _abbrev(names: tuple[str, ...], n: int = 4) -> str:
-    return ", ".join(names[:n]) + (f", ... {len(names) - n} more" if len(names) > n else "")
+        super().__init__([j.source for j in rig.joints], [j.offset_rad for j in rig.joints], driven, "rig")
 
 
 def _choice(node: Node, choices: tuple[int, ...]) -> int:

@@ -1,13 +1,17 @@
-"""The joint description every body shares: names, position limits and velocity limits.
+"""The joint description every body shares: names, position limits and velocity limits; and the mapping
+from the canonical skeleton onto a body with other joints.
 
-The skeleton describes its DOFs with ``JointSpec``; every backend (``drivers/``) drives
+The skeleton describes its DOFs with ``JointSpec``; every backend (``drivers/``, ``sim/``) drives
 joints described the same way and passes its targets through ``safe_targets`` before
-they reach a motor or a simulator. It lives in the body layer so that the drivers
-import it and the body imports nothing from the drivers (docs/architecture.md).
+they reach a motor or a simulator. A body with joints of its own (a servo rig, the reduced
+sim puppet) drives them through a ``JointMap`` from the canonical ones. It lives in the body
+layer so that the drivers and the sim import it and the body imports nothing from them
+(docs/architecture.md).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -45,3 +49,68 @@ def safe_targets(targets_rad: np.ndarray, previous_rad: np.ndarray, joints: tupl
     lo, hi, vmax = limits(joints)
     step = vmax * dt_s
     return np.clip(np.clip(targets_rad, previous_rad - step, previous_rad + step), lo, hi)
+
+
+def mapped_spec(name: str, source: Mapping[str, float], offset_rad: float,
+                canonical: Mapping[str, JointSpec]) -> JointSpec:
+    """The joint a mapping drives, its limits what the canonical limits allow: lo..hi is the image of the
+    canonical joints' ranges through ``sum(scale * canonical) + offset_rad``, the velocity limit the sum of
+    ``|scale| * max_velocity_rad_s`` (no canonical motion within its limits can move it faster)."""
+    lo = hi = offset_rad
+    velocity = 0.0
+    for joint, scale in source.items():
+        spec = canonical[joint]
+        lo += min(scale * spec.min_rad, scale * spec.max_rad)
+        hi += max(scale * spec.min_rad, scale * spec.max_rad)
+        velocity += abs(scale) * spec.max_velocity_rad_s
+    return JointSpec(name, lo, hi, velocity)
+
+
+class JointMap:
+    """Canonical joint targets -> a body's joint targets: body = matrix @ canonical + offset.
+
+    A body whose joints differ from the canonical skeleton (a servo rig, the reduced sim
+    puppet) drives each of its joints as ``sum(scale * canonical_rad) + offset_rad``
+    (docs/architecture.md). ``sources``: per body joint, canonical joint -> scale;
+    ``offsets_rad``: per body joint. ``driven`` are the canonical joints the runtime writes,
+    in its column order. A canonical joint the body needs but the runtime does not drive
+    counts as 0 rad (``missing``); a driven joint no body joint uses is ignored (``unused``).
+    ``body`` names the body in ``describe`` ("rig", "puppet").
+    """
+
+    def __init__(self, sources: Sequence[Mapping[str, float]], offsets_rad: Sequence[float],
+                 driven: tuple[str, ...], body: str = "body") -> None:
+        column = {name: c for c, name in enumerate(driven)}
+        self.body = body
+        self.matrix = np.zeros((len(sources), len(driven)))  # (n_body, n_driven)
+        self.offset_rad = np.array(offsets_rad, dtype=float).reshape(len(sources))  # (n_body,)
+        used: set[str] = set()
+        missing: list[str] = []
+        for r, source in enumerate(sources):
+            for canon, scale in source.items():
+                if canon in column:
+                    self.matrix[r, column[canon]] = scale
+                    used.add(canon)
+                elif canon not in missing:
+                    missing.append(canon)
+        self.missing = tuple(missing)
+        self.unused = tuple(name for name in driven if name not in used)
+
+    def __call__(self, targets_rad: np.ndarray) -> np.ndarray:
+        """targets_rad: (n_agents, n_driven) -> (n_agents, n_body)."""
+        return targets_rad @ self.matrix.T + self.offset_rad
+
+    def describe(self) -> str:
+        """One line for the start-up log: what the mapping could not use."""
+        parts = []
+        if self.missing:
+            parts.append(f"{len(self.missing)} canonical joint(s) the {self.body} maps from are not driven and "
+                         f"count as 0 rad ({_abbrev(self.missing)})")
+        if self.unused:
+            parts.append(f"{len(self.unused)} driven joint(s) have no {self.body} joint and are ignored "
+                         f"({_abbrev(self.unused)})")
+        return "; ".join(parts) if parts else f"every {self.body} joint is driven from the canonical skeleton"
+
+
+def _abbrev(names: tuple[str, ...], n: int = 4) -> str:
+    return ", ".join(names[:n]) + (f", ... {len(names) - n} more" if len(names) > n else "")
