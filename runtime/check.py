@@ -32,6 +32,7 @@ KINDS: dict[str, tuple[str, ...]] = {
     "scripts": ("actions",),
     "styles": ("gait", "posture", "dofs"),
     "bodies": ("height_m", "pelvis", "spine", "joints", "sites"),
+    "reduced": ("body", "merge"),
     "physique": ("body", "reference_height_m", "mass_kg", "light_link_kg", "physics_hz", "motor", "effort_nm",
                  "colors", "torso", "segments"),
     "rigs": ("body", "bus", "faults", "close", "joints"),
@@ -41,8 +42,8 @@ KINDS: dict[str, tuple[str, ...]] = {
 _REFERENCE = {"actions": "actions.yaml", "modulation": "modulation.yaml", "physiology": "physiology.yaml",
               "walk": "walk.yaml", "agents": "agents/neutral.yaml", "observations": "observations/default.yaml",
               "scripts": "scripts/demo.yaml", "styles": "styles/neutral.yaml", "bodies": "bodies/puppet.yaml",
-              "physique": "bodies/puppet_physique.yaml", "rigs": "rigs/upper_body_xl430.yaml",
-              "scenes": "scenes/plain.yaml"}
+              "reduced": "bodies/puppet_reduced.yaml", "physique": "bodies/puppet_physique.yaml",
+              "rigs": "rigs/upper_body_xl430.yaml", "scenes": "scenes/plain.yaml"}
 _SINGLE_FILES = ("actions", "modulation", "physiology", "walk")  # configs/NAME.yaml: kind NAME
 
 
@@ -109,6 +110,10 @@ class Checker:
             from sim.urdf import load_physique
             return load_physique(skeleton.load_body(), path)
 
+        def reduced(path: Path) -> object:
+            from sim.puppet import load_puppet
+            return load_puppet(path)
+
         def rigs(path: Path) -> object:
             from drivers.dynamixel.rig import load_rig
             return load_rig(path)
@@ -127,6 +132,7 @@ class Checker:
             "scripts": lambda p: script.load_script(p, self.catalog(), 10**9),  # any agent number is fine here
             "styles": style.load_style,
             "bodies": skeleton.load_body,
+            "reduced": reduced,
             "physique": physique,
             "rigs": rigs,
             "scenes": scenes,

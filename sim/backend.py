@@ -3,6 +3,14 @@
 Where it sits in the tick: ``Animation.pose`` -> ``set_root`` (the walk's root motion)
 -> ``write`` (targets) -> ``advance`` (physics) -> ``read`` (measured joints).
 
+The body is a ``sim.puppet.Puppet``: by default the reduced body
+(``configs/bodies/puppet_reduced.yaml``: 46 DOFs, the canonical 17-joint spine in three
+joints), or the full 88-DOF canonical skeleton (``body="puppet"``). Like a servo rig, it
+takes the runtime's canonical targets and maps them onto its own joints (``JointMap``:
+each body joint = the sum of the canonical joints it stands for); ``joints`` and ``read``
+are the body's own. pybullet's step costs about the square of the number of motors, so
+the reduced body steps about four times as fast (``bench/bench_sim.py``).
+
 Each puppet is the URDF of ``sim.urdf`` on a fixed base: a dynamic floating base
 would fall, so the base is moved kinematically along the walk's root motion
 (``resetBasePositionAndOrientation``, eased across the physics steps of a tick) and
@@ -24,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import logging
 import math
 import os
 import sys
@@ -31,17 +40,20 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from drivers.backend import JointState
-from runtime.body.joints import JointSpec, limits, safe_targets
+from runtime.body.joints import JointMap, JointSpec, limits, safe_targets
 from runtime.base.errors import AmbleError
-from runtime.body.skeleton import Skeleton, load_body, wrap_angle
+from runtime.body.skeleton import Skeleton, wrap_angle
 
+from .puppet import Puppet, load_puppet
 from .scene import Scene, build, load_scene
-from .urdf import Physique, load_physique, puppet_urdf
+from .urdf import Physique, puppet_urdf
 
+_log = logging.getLogger("amble.sim")
 _STANCE_SETTLE_S = 1.0     # slip is not counted while the puppets catch up with their first pose
 _STANCE_FOOT_M = 0.03      # a foot this close to the ground (sole height) can be the stance foot
 
@@ -79,11 +91,19 @@ class SimBackend:
 
     wall_clock = False  # simulated time moves only in ``advance``
 
-    def __init__(self, body: str | Path = "puppet", physique: str | Path = "puppet_physique",
+    def __init__(self, body: str | Path = "puppet_reduced", physique: str | Path = "puppet_physique",
                  scene: Scene | str | Path | None = None, gui: bool = False, collisions: bool = False,
-                 interpolate: bool = True) -> None:
-        self.skeleton: Skeleton = load_body(body)
-        self.physique: Physique = load_physique(self.skeleton, physique)
+                 interpolate: bool = True, joint_space: Literal["canonical", "body"] = "canonical") -> None:
+        """body: a reduced body (the shipped ``puppet_reduced``, 46 DOFs) or a canonical skeleton (``puppet``:
+        all 88 DOFs), shipped name or path. joint_space: ``canonical`` (``open`` gets the runtime's canonical
+        joints, mapped onto the body's) or ``body`` (the body's own joints, ``joints``, as the conformance
+        check drives them)."""
+        if joint_space not in ("canonical", "body"):
+            raise AmbleError(f"joint_space must be 'canonical' or 'body', got {joint_space!r}")
+        self.puppet: Puppet = load_puppet(body, physique)
+        self.skeleton: Skeleton = self.puppet.skeleton
+        self.physique: Physique = self.puppet.physique
+        self.joint_space = joint_space
         self.scene: Scene = scene if isinstance(scene, Scene) else load_scene(scene or "plain")
         self.physics_hz = self.scene.physics_hz or self.physique.physics_hz
         for outfit in self.scene.clothes:
@@ -92,26 +112,37 @@ class SimBackend:
                 raise AmbleError(f"configs/scenes/{self.scene.name}.yaml: pedestrians.clothes: expected surfaces of "
                                  f"the puppet ({', '.join(self.physique.colors)}), got {', '.join(unknown)}")
         self.gui, self.collisions, self.interpolate = gui, collisions, interpolate
-        self.joints: tuple[JointSpec, ...] = ()
+        self.joints: tuple[JointSpec, ...] = self.puppet.joints  # what read() measures: the body's own joints
         self.client: int | None = None
         self.bodies: list[int] = []
         self.n_agents = 0
+        self._map: JointMap | None = None
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
 
     # -- lifecycle --------------------------------------------------------------------------------
     def open(self, joints: tuple[JointSpec, ...], n_agents: int, dt_s: float) -> None:
         """Start pybullet, build the scene and load one puppet per agent, standing at rest.
 
-        Raises AmbleError when dt_s is not a whole number of physics steps, a joint is not
-        one of the puppet's, or GUI mode is asked for without a display.
+        joints: canonical joints (any of the canonical skeleton's; those not given count as 0 rad), or
+        with joint_space ``body`` exactly ``self.joints``. Raises AmbleError when dt_s is not a whole
+        number of physics steps, a joint is not one of those, or GUI mode is asked for without a display.
         """
-        known = set(self.skeleton.names)
-        unknown = [j.name for j in joints if j.name not in known]
-        if unknown:
-            raise AmbleError(f"the puppet has no joint {', '.join(unknown)}; "
-                             f"its joints: {', '.join(self.skeleton.names)}")
+        names = tuple(j.name for j in joints)
+        if self.joint_space == "body":
+            if names != self.puppet.skeleton.names:
+                raise AmbleError(f"joint_space 'body' drives the puppet's own joints "
+                                 f"{', '.join(self.puppet.skeleton.names)}; got {', '.join(names) or 'none'}")
+        else:
+            known = set(self.puppet.canonical.names)
+            unknown = [name for name in names if name not in known]
+            if unknown:
+                raise AmbleError(f"the canonical skeleton has no joint {', '.join(unknown)}; "
+                                 f"its joints: {', '.join(self.puppet.canonical.names)}")
+            self._map = self.puppet.map(names)
+            _log.info("body %s: %d joints from the canonical skeleton's %d; %s", self.puppet.name,
+                      len(self.joints), len(self.puppet.canonical.dofs), self._map.describe())
         self.physics_steps(dt_s)  # checked before anything starts
-        self.joints, self.n_agents, self._dt_s = tuple(joints), n_agents, dt_s
+        self._driven, self.n_agents, self._dt_s = tuple(joints), n_agents, dt_s
         if self.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise AmbleError("--gui needs a display (DISPLAY is not set); leave it out to run headless")
         try:
@@ -156,7 +187,7 @@ class SimBackend:
         info = [pb.getJointInfo(first, i, physicsClientId=c) for i in range(pb.getNumJoints(first, c))]
         by_name = {row[1].decode(): row[0] for row in info}
         link = {row[12].decode(): row[0] for row in info}
-        self._index = [by_name[j.name] for j in self.joints]
+        self._index = [by_name[name] for name in self.skeleton.names]
         self._feet = [link["l_ankle"], link["r_ankle"]]
         heel, toe = (self.skeleton.sites[f"l_{s}"][1] for s in ("heel", "toe"))
         self._sole = [(heel + toe) / 2, (heel + toe) / 2 * [1, -1, 1]]
@@ -179,6 +210,7 @@ class SimBackend:
                                          velocityGain=self.physique.velocity_gain, physicsClientId=c)
         self._target = np.tile(rest, (n_agents, 1))
         self._lo, self._hi = lo + margin, hi - margin
+        self._written = np.tile(np.clip(0.0, *limits(self._driven)[:2]), (n_agents, 1))  # the last targets given
         self._previous = self._target.copy()
         self._root = np.column_stack([start_m[:, :2], np.full(n_agents, stand_m)])
         self._heading = heading.copy()
@@ -223,15 +255,17 @@ class SimBackend:
         self._heading = np.array(heading_rad, dtype=float)
 
     def write(self, targets_rad: np.ndarray) -> None:
-        """targets_rad: (n_agents, n_joints). Clamped to limits and rate-limited; NaN raises ValueError."""
+        """targets_rad: (n_agents, n_joints given to open). Clamped to limits and rate-limited, then mapped onto the
+        body's joints (``Puppet.map``); NaN raises ValueError."""
         self._require_open()
         targets_rad = np.asarray(targets_rad, dtype=float)
-        if targets_rad.shape != self._target.shape:
-            raise ValueError(f"targets of shape {targets_rad.shape}, expected {self._target.shape}")
+        if targets_rad.shape != self._written.shape:
+            raise ValueError(f"targets of shape {targets_rad.shape}, expected {self._written.shape}")
+        self._written = safe_targets(targets_rad, self._written, self._driven, self._dt_s)
+        body = self._map(self._written) if self._map is not None else self._written
         # A motor holding a joint exactly at its limit, with pybullet's limit constraint on the same angle, is a
         # degenerate pair the solver mishandles (measured: the spine whipped past its limits): stay just inside.
-        new = np.clip(safe_targets(targets_rad, self._target, self.joints, self._dt_s), self._lo, self._hi)
-        self._target = new  # advance eases from the last advanced target to this one
+        self._target = np.clip(body, self._lo, self._hi)  # advance eases from the last advanced target to this one
 
     def advance(self, dt_s: float) -> None:
         """Step the physics through dt_s, easing bases and targets from the last tick's to this tick's."""

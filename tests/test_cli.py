@@ -160,6 +160,7 @@ BROKEN_KINDS = [
     ("styles/happy.yaml", (("gait", "cadence_hz"), "fast"), "gait.cadence_hz"),
     ("bodies/puppet.yaml", (("height_m",), -1), "height_m"),
     ("bodies/puppet_physique.yaml", (("mass_kg",), "heavy"), "mass_kg"),
+    ("bodies/puppet_reduced.yaml", (("merge", "spine_middle", 0), "spine99"), "merge.spine_middle[0]"),
     ("rigs/upper_body_xl430.yaml", (("bus", "baud_bps"), 3), "bus.baud_bps"),
     ("scenes/sidewalk.yaml", (("camera", "fps"), 0), "camera.fps"),
     ("agents/neutral.yaml", (("role",), "dancing"), "role"),

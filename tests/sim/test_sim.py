@@ -1,9 +1,13 @@
 """The simulated puppet (sim/): URDF, the pybullet backend, scenes, rendering, and the CLI end to end.
 
 Everything runs real pybullet in DIRECT mode; the URDF is also read by an independent
-parser (yourdfpy). Stated tolerances: a held target is tracked within 0.01 rad; a joint
-never moves faster than its velocity limit plus 5 % (and 0.05 rad/s); the stance foot of
-a walking puppet slides less than 20 mm/s on average.
+parser (yourdfpy). The puppet is the reduced body (configs/bodies/puppet_reduced.yaml, the
+default) or the full canonical skeleton (``puppet``); tests that hold for both run on both.
+Stated tolerances: a held target is tracked within 0.01 rad (on the reduced body: the
+mapped target); a joint never moves faster than its velocity limit plus 5 % (and 0.05
+rad/s); the stance foot of a walking puppet slides less than 20 mm/s on average; during
+the walk the reduced body's hands and head are within 10 mm of where the canonical
+skeleton puts them.
 """
 
 from __future__ import annotations
@@ -26,105 +30,206 @@ from runtime import build
 from runtime.base.errors import AmbleError
 from runtime.body.skeleton import load_body
 from sim.backend import SimBackend
+from sim.puppet import Puppet, load_puppet
 from sim.render import Renderer, place_labels
 from sim.scene import load_scene
-from sim.urdf import load_physique, puppet_urdf
+from sim.urdf import puppet_urdf
 
 SKELETON = load_body()
 DOFS = SKELETON.dofs
 LO = np.array([d.min_rad for d in DOFS])
 HI = np.array([d.max_rad for d in DOFS])
-VMAX = np.array([d.max_velocity_rad_s for d in DOFS])
 TRACK_RAD = 0.01
 VELOCITY_MARGIN = 1.05, 0.05  # relative, absolute rad/s
 SLIP_M_S = 0.02
+REDUCED_OFF_M = 0.01
+BODIES = ("puppet_reduced", "puppet")
 
 
-@pytest.fixture
-def puppet():
-    backend = SimBackend()
+@pytest.fixture(params=BODIES)
+def puppet(request: pytest.FixtureRequest):
+    backend = SimBackend(body=request.param)
     backend.open(DOFS, 1, 1 / 30)
     yield backend
     backend.close()
 
 
-def _urdf(tmp_path: Path) -> Path:
-    path = tmp_path / "puppet.urdf"
-    path.write_text(puppet_urdf(SKELETON, load_physique(SKELETON)), encoding="utf-8")
+def _urdf(tmp_path: Path, puppet: Puppet) -> Path:
+    path = tmp_path / f"{puppet.name}.urdf"
+    path.write_text(puppet_urdf(puppet.skeleton, puppet.physique), encoding="utf-8")
     return path
 
 
 # -- URDF -----------------------------------------------------------------------------------------
-def test_urdf_matches_the_config_in_an_independent_parser(tmp_path: Path) -> None:
-    path = _urdf(tmp_path)
+@pytest.mark.parametrize("body", BODIES)
+def test_urdf_matches_the_config_in_an_independent_parser(tmp_path: Path, body: str) -> None:
+    puppet = load_puppet(body)
+    skeleton, physique = puppet.skeleton, puppet.physique
+    path = _urdf(tmp_path, puppet)
     assert max(len(line) for line in path.read_text().splitlines()) < 8192  # pybullet breaks longer lines
     robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
     assert robot.validate(), robot._errors
     joints = robot.robot.joints
-    assert [j.name for j in joints] == list(SKELETON.names)  # one revolute joint per DOF, in skeleton order
+    assert [j.name for j in joints] == list(skeleton.names)  # one revolute joint per DOF, in skeleton order
     assert {j.type for j in joints} == {"revolute"}
-    physique = load_physique(SKELETON)
-    owner = {d: joint.name for joint in SKELETON.joints for d in joint.dofs}
-    for k, (j, spec) in enumerate(zip(joints, DOFS)):
+    owner = {d: joint.name for joint in skeleton.joints for d in joint.dofs}
+    for k, (j, spec) in enumerate(zip(joints, skeleton.dofs)):
         assert j.limit.lower == pytest.approx(spec.min_rad) and j.limit.upper == pytest.approx(spec.max_rad)
         assert j.limit.velocity == pytest.approx(spec.max_velocity_rad_s)
         assert j.limit.effort == pytest.approx(physique.effort_nm[owner[k]])
     # Multi-DOF joints chain through light links; every skeleton joint ends on a link of its own name.
     links = {link.name for link in robot.robot.links}
-    assert {j.name for j in SKELETON.joints} <= links
+    assert {j.name for j in skeleton.joints} <= links
     assert len(links) == len(joints) + 1  # plus the root
     shaped = [link.name for link in robot.robot.links if link.visuals]
-    for part in ("head", "pelvis", "l_shoulder", "r_elbow", "l_wrist", "r_hip", "l_knee", "r_ankle", "spine8"):
+    for part in ("head", "pelvis", "l_shoulder", "r_elbow", "l_wrist", "r_hip", "l_knee", "r_ankle"):
         assert part in shaped
+    assert {skeleton.joints[j].name for j in skeleton.spine} <= set(shaped)  # the torso's slabs
+    # The same body whatever its joints: every segment's mass is there.
+    mass_kg = sum(link.inertial.mass for link in robot.robot.links)
+    light_kg = sum(link.inertial.mass for link in robot.robot.links if not link.visuals)
+    assert mass_kg - light_kg == pytest.approx(sum(load_puppet("puppet").physique.mass_kg.values()), rel=1e-5)
 
 
-def test_urdf_loads_in_pybullet_with_the_skeletons_kinematics(tmp_path: Path) -> None:
+def test_the_reduced_body_is_the_canonical_one_with_its_spine_in_three_joints() -> None:
+    puppet = load_puppet("puppet_reduced")
+    assert len(puppet.joints) == 46 and len(puppet.canonical.dofs) == 88
+    assert [puppet.skeleton.joints[j].name for j in puppet.skeleton.spine] == \
+        ["spine_lower", "spine_middle", "spine_upper"]
+    names = puppet.canonical.names
+    mapping = puppet.map(names)
+    q = np.random.default_rng(2).uniform(LO, HI, (3, len(DOFS)))
+    body = mapping(q)
+    low = [names.index(f"spine{k}_pitch") for k in range(4)]
+    np.testing.assert_allclose(body[:, puppet.skeleton.dof("spine_lower_pitch")], q[:, low].sum(axis=1))
+    for name in ("pelvis_yaw", "l_knee_pitch", "r_ankle_roll", "head_pitch", "l_shoulder_yaw", "r_wrist_roll"):
+        np.testing.assert_array_equal(body[:, puppet.skeleton.dof(name)], q[:, names.index(name)])  # one to one
+    spec = puppet.joints[puppet.skeleton.dof("spine_upper_yaw")]
+    assert spec.max_rad == pytest.approx(7 * 0.06) and spec.max_velocity_rad_s == pytest.approx(7 * 1.0)
+    assert mapping.missing == () and mapping.unused == ()
+
+
+def test_the_reduced_body_stands_and_walks_where_the_canonical_skeleton_does() -> None:
+    """At rest every joint the two share is in the same place; during a walk (six styles, 20 s) the hands, the
+    crown and the chest stay within REDUCED_OFF_M of the canonical skeleton's, and the feet exactly."""
+    puppet = load_puppet("puppet_reduced")
+    reduced, canonical = puppet.skeleton, puppet.canonical
+    shared = [j.name for j in reduced.joints if j.name in {c.name for c in canonical.joints}]
+    zero = np.zeros((1, 3)), np.zeros(1)
+    _, at_rest = canonical.fk(np.zeros((1, len(canonical.dofs))), *zero)
+    _, reduced_at_rest = reduced.fk(np.zeros((1, len(reduced.dofs))), *zero)
+    for name in shared:
+        np.testing.assert_allclose(reduced_at_rest[0, reduced.joint(name)], at_rest[0, canonical.joint(name)],
+                                   atol=1e-12, err_msg=name)
+    rt = build("happy,sad,angry,worried,speaker,neutral", 6, seed=1, backend=None)
+    q, roots, headings = [], [], []
+    for _ in range(600):
+        rt.tick()
+        root, heading = rt.animation.root()
+        q.append(rt.targets_rad.copy()), roots.append(root.copy()), headings.append(heading.copy())
+    q, root, heading = np.concatenate(q), np.concatenate(roots), np.concatenate(headings)
+    rot_c, pos_c = canonical.fk(q, root, heading)
+    rot_r, pos_r = reduced.fk(puppet.map(canonical.names)(q), root, heading)
+    for site in ("l_hand", "r_hand", "crown", "chest", "l_heel", "r_toe"):
+        off_m = np.linalg.norm(reduced.site(site, rot_r, pos_r) - canonical.site(site, rot_c, pos_c), axis=1)
+        assert off_m.max() < (1e-9 if site in ("l_heel", "r_toe") else REDUCED_OFF_M), (site, off_m.max())
+
+
+def test_a_bad_reduced_body_is_refused_naming_file_and_key(tmp_path: Path) -> None:
+    for merge, message in (("{a: [spine0, spine2]}", "the child of spine0"),
+                           ("{a: [spine0, elbow]}", "a joint of the canonical skeleton"),
+                           ("{a: [spine0, spine1], b: [spine1, spine2]}", "not merged already"),
+                           ("{neck: [spine0, spine1]}", "not a canonical joint's"),
+                           ("{a: [l_shoulder, l_elbow]}", "with the DOFs of l_shoulder"),
+                           ("{a: [spine3]}", "at least two")):
+        path = tmp_path / "bad.yaml"
+        path.write_text(f"body: puppet\nmerge: {merge}\n", encoding="utf-8")
+        with pytest.raises(AmbleError, match=f"bad.yaml: merge.*{message}"):
+            SimBackend(body=path)
+
+
+@pytest.mark.parametrize("body", BODIES)
+def test_urdf_loads_in_pybullet_with_the_skeletons_kinematics(tmp_path: Path, body: str) -> None:
+    puppet = load_puppet(body)
+    skeleton = puppet.skeleton
+    lo, hi, _ = (np.array(a) for a in zip(*[(d.min_rad, d.max_rad, 0) for d in skeleton.dofs]))
     client = pb.connect(pb.DIRECT)
     try:
-        body = pb.loadURDF(str(_urdf(tmp_path)), useFixedBase=True, physicsClientId=client)
-        info = [pb.getJointInfo(body, i, physicsClientId=client) for i in range(pb.getNumJoints(body, client))]
+        body_id = pb.loadURDF(str(_urdf(tmp_path, puppet)), useFixedBase=True, physicsClientId=client)
+        info = [pb.getJointInfo(body_id, i, physicsClientId=client) for i in range(pb.getNumJoints(body_id, client))]
         index = {row[1].decode(): row[0] for row in info}  # pybullet numbers the links depth first
-        assert sorted(index) == sorted(SKELETON.names) and len(info) == len(DOFS)
-        order = [index[name] for name in SKELETON.names]
+        assert sorted(index) == sorted(skeleton.names) and len(info) == len(skeleton.dofs)
+        order = [index[name] for name in skeleton.names]
         assert all(info[i][2] == pb.JOINT_REVOLUTE for i in order)
-        np.testing.assert_allclose([info[i][8] for i in order], LO)
-        np.testing.assert_allclose([info[i][9] for i in order], HI)
+        np.testing.assert_allclose([info[i][8] for i in order], lo)
+        np.testing.assert_allclose([info[i][9] for i in order], hi)
         # Random angles: pybullet's link frames are Skeleton.fk's (axes, signs, order, offsets).
-        q = np.random.default_rng(3).uniform(LO, HI)
+        q = np.random.default_rng(3).uniform(lo, hi)
         for i, angle in zip(order, q):
-            pb.resetJointState(body, i, angle, physicsClientId=client)
+            pb.resetJointState(body_id, i, angle, physicsClientId=client)
         root, yaw = np.array([[1.0, -2.0, 0.9]]), np.array([0.6])
-        pb.resetBasePositionAndOrientation(body, root[0].tolist(), pb.getQuaternionFromEuler((0, 0, 0.6)),
+        pb.resetBasePositionAndOrientation(body_id, root[0].tolist(), pb.getQuaternionFromEuler((0, 0, 0.6)),
                                            physicsClientId=client)
-        rot, pos = SKELETON.fk(q[None], root, yaw)
+        rot, pos = skeleton.fk(q[None], root, yaw)
         link = {row[12].decode(): row[0] for row in info}
-        for j, joint in enumerate(SKELETON.joints):
-            state = pb.getLinkState(body, link[joint.name], computeForwardKinematics=True, physicsClientId=client)
+        for j, joint in enumerate(skeleton.joints):
+            state = pb.getLinkState(body_id, link[joint.name], computeForwardKinematics=True, physicsClientId=client)
             np.testing.assert_allclose(state[4], pos[0, j], atol=1e-5)
             np.testing.assert_allclose(np.reshape(pb.getMatrixFromQuaternion(state[5]), (3, 3)), rot[0, j], atol=1e-5)
     finally:
         pb.disconnect(client)
 
 
+def test_the_reduced_body_looks_the_same(tmp_path: Path) -> None:
+    """Every shape of the full puppet is on the reduced one, the same size at the same place (standing at rest)."""
+    client = pb.connect(pb.DIRECT)
+    try:
+        seen = []
+        for body in BODIES:
+            body_id = pb.loadURDF(str(_urdf(tmp_path, load_puppet(body))), useFixedBase=True, physicsClientId=client)
+            shapes = []
+            for row in pb.getVisualShapeData(body_id, physicsClientId=client):
+                link, kind, dims, at = row[1], row[2], row[3], row[5]
+                if link < 0:
+                    frame = pb.getBasePositionAndOrientation(body_id, physicsClientId=client)
+                else:
+                    frame = pb.getLinkState(body_id, link, computeForwardKinematics=True, physicsClientId=client)[4:6]
+                world = pb.multiplyTransforms(frame[0], frame[1], at, row[6])[0]
+                shapes.append((kind, *np.round(dims, 5), *np.round(world, 5)))
+            seen.append(sorted(shapes))
+        assert len(seen[0]) == len(seen[1]) > 40
+        np.testing.assert_allclose(np.array(seen[0]), np.array(seen[1]), atol=1e-5)
+    finally:
+        pb.disconnect(client)
+
+
 # -- the backend ----------------------------------------------------------------------------------
+def _mapped(backend: SimBackend, target_rad: np.ndarray) -> np.ndarray:
+    """What the body's joints should reach for canonical targets (n, 88): the mapped targets, (n, n_body)."""
+    return backend.puppet.map(SKELETON.names)(target_rad)
+
+
 def test_the_backend_tracks_held_targets(puppet: SimBackend) -> None:
+    """Canonical targets held: the body's joints (on the reduced body, the sums) reach what they map to."""
     target = np.clip(np.clip(0.0, LO, HI) + np.random.default_rng(5).uniform(-0.3, 0.3, len(DOFS)), LO, HI)
     for _ in range(45):  # 1.5 s
         puppet.write(target[None])
         puppet.advance(1 / 30)
     state = puppet.read()
-    error = np.abs(state.position_rad[0] - target)
-    assert error.max() < TRACK_RAD, f"{DOFS[int(np.argmax(error))].name} off by {error.max():.4f} rad"
+    assert state.position_rad.shape == (1, len(puppet.joints))
+    error = np.abs(state.position_rad[0] - _mapped(puppet, target[None])[0])
+    assert error.max() < TRACK_RAD, f"{puppet.joints[int(np.argmax(error))].name} off by {error.max():.4f} rad"
     assert np.abs(state.velocity_rad_s).max() < 0.05
 
 
 def test_the_backend_respects_velocity_limits(puppet: SimBackend) -> None:
     """Targets anywhere in every joint's range, held 1 s each; speeds measured (pybullet's and finite differences).
 
-    Known limit, not tested: all 17 spine joints driven to the same limit at once (a 78 degree
-    curl no motion asks for) lets reaction torques whip single spine joints past their limit.
+    Known limit of the full puppet, not tested: all 17 spine joints driven to the same limit at once (a
+    78 degree curl no motion asks for) lets reaction torques whip single spine joints past their limit.
     """
     rng = np.random.default_rng(11)
+    vmax = np.array([j.max_velocity_rad_s for j in puppet.joints])
     worst_ratio, last = 0.0, puppet.read().position_rad[0]
     for _ in range(4):
         target = rng.uniform(LO, HI)
@@ -135,8 +240,8 @@ def test_the_backend_respects_velocity_limits(puppet: SimBackend) -> None:
             moved = np.abs(state.position_rad[0] - last) * 30
             last = state.position_rad[0]
             speed = np.maximum(np.abs(state.velocity_rad_s[0]), moved)
-            worst_ratio = max(worst_ratio, float(np.max(speed / (VMAX * VELOCITY_MARGIN[0] + VELOCITY_MARGIN[1]))))
-        assert np.abs(last - target).max() < TRACK_RAD  # and it got there
+            worst_ratio = max(worst_ratio, float(np.max(speed / (vmax * VELOCITY_MARGIN[0] + VELOCITY_MARGIN[1]))))
+        assert np.abs(last - _mapped(puppet, target[None])[0]).max() < TRACK_RAD  # and it got there
     assert worst_ratio <= 1.0, f"a joint moved at {worst_ratio:.2f} of its limit plus margin"
 
 
@@ -157,7 +262,9 @@ def test_the_control_period_must_be_a_whole_number_of_physics_steps() -> None:
 
 
 def test_the_sim_backend_conforms() -> None:
-    check_backend(lambda: make("sim"), DOFS, dt_s=1 / 30)
+    """The reduced body on its own joints (as a servo rig is checked on its own), and the full puppet."""
+    check_backend(lambda: make("sim", joint_space="body"), SimBackend().joints, dt_s=1 / 30)
+    check_backend(lambda: make("sim", body="puppet"), DOFS, dt_s=1 / 30)
 
 
 def test_puppets_walk_in_one_world_with_little_stance_foot_slip() -> None:
@@ -216,7 +323,7 @@ def test_sad_and_happy_pedestrians_move_differently_in_the_sim() -> None:
             assert abs(walked_m - commanded_m) < 0.4, \
                 f"{preset}: the feet went {walked_m:.2f} m, the walk commanded {commanded_m:.2f} m"
             q = backend.read().position_rad[0]
-            measured[preset] = (walked_m, q[SKELETON.dof("neck_pitch")] + q[SKELETON.dof("head_pitch")])
+            measured[preset] = (walked_m, q[backend.skeleton.dof("neck_pitch")] + q[backend.skeleton.dof("head_pitch")])
         finally:
             backend.close()
     assert measured["happy"][0] > 1.0                                # distance walked in 2 s, m
@@ -285,12 +392,24 @@ def test_a_short_run_through_the_cli_writes_a_video_matching_the_trace(tmp_path:
     assert all(0 <= e["t"] <= span_s + 1e-9 for e in events)
 
 
+@pytest.mark.parametrize("body, n_measured", [(None, 46), ("puppet", 88)])
+def test_the_cli_runs_the_reduced_body_or_the_full_one(tmp_path: Path, body: str | None, n_measured: int) -> None:
+    args = ("--body", body) if body else ()
+    proc = _amble(tmp_path, "run", "--backend", "sim", *args, "--seconds", 1, "--joints", "j.npz")
+    assert f"{n_measured} joints from the canonical skeleton's 88" in proc.stderr
+    samples = np.load(tmp_path / "j.npz")
+    assert samples["targets_rad"].shape[2] == 88  # the runtime drives the canonical skeleton either way
+    assert samples["measured_rad"].shape[2] == len(samples["measured_names"]) == n_measured
+
+
 def test_render_mistakes_are_one_line_errors(tmp_path: Path) -> None:
     for args, message in ((("--render", "v.avi"), "must end in .mp4 or .gif"),
                           (("--render", "v.mp4", "--render-size", "161x120"), "even width and height"),
                           (("--render", "v.mp4", "--render-size", "big"), "WIDTHxHEIGHT"),
                           (("--scene", "moon"), "configs/scenes"),
                           (("--backend", "record", "--scene", "sidewalk"), "apply to --backend sim only"),
+                          (("--body", "puppet"), "apply to --backend sim only"),
+                          (("--backend", "sim", "--body", "moon"), "configs/bodies"),
                           (("--backend", "sim", "--rate", "100"), "whole multiple of the physics step")):
         proc = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "--seconds", "1", *args], cwd=tmp_path,
                               capture_output=True, text=True, timeout=120)
