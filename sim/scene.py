@@ -135,25 +135,33 @@ def _camera(node: Node) -> Camera:
 
 
 _TILE_M = 6.0  # ER_TINY_RENDERER slows down badly on triangles far larger than the view: big boxes go in tiles
+_TILES_PER_BODY = 16  # the most boxes pybullet keeps of one visual shape array (measured: it drops the rest)
 
 
 def build(client: int, scene: Scene) -> list[int]:
-    """Put the scenery into a pybullet world (visual shapes only: nothing collides). Returns the body ids."""
+    """Put the scenery into a pybullet world (visual shapes only: nothing collides). Returns the body ids.
+
+    A box's tiles are shapes of a few bodies, up to _TILES_PER_BODY each, not a body each: every body costs
+    the physics step time even with nothing to collide (measured: the plain scene's 1,210 one-tile bodies
+    took 0.5 ms a step, more than a puppet; ``bench/bench_sim.py`` times the scenery's step).
+    """
     import pybullet as pb
 
     bodies = []
     for box in (scene.ground, *scene.boxes):
         counts = np.maximum(np.ceil(box.size_m[:2] / _TILE_M), 1).astype(int)
         tile = box.size_m / [*counts, 1]
-        shape = pb.createVisualShape(pb.GEOM_BOX, halfExtents=(tile / 2).tolist(), rgbaColor=box.color,
-                                     physicsClientId=client)
-        turn = np.array([[np.cos(box.yaw_rad), -np.sin(box.yaw_rad)], [np.sin(box.yaw_rad), np.cos(box.yaw_rad)]])
         orientation = pb.getQuaternionFromEuler((0.0, 0.0, box.yaw_rad))
-        for i in range(counts[0]):
-            for j in range(counts[1]):
-                local = (np.array([i, j]) + 0.5) * tile[:2] - box.size_m[:2] / 2
-                at = np.array([*(box.at_m[:2] + turn @ local), box.at_m[2]])
-                bodies.append(pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=shape,
-                                                 basePosition=at.tolist(), baseOrientation=orientation,
-                                                 physicsClientId=client))
+        tiles = [[*((np.array([i, j]) + 0.5) * tile[:2] - box.size_m[:2] / 2), 0.0]
+                 for i in range(counts[0]) for j in range(counts[1])]
+        for first in range(0, len(tiles), _TILES_PER_BODY):
+            chunk = tiles[first:first + _TILES_PER_BODY]
+            shape = pb.createVisualShapeArray(shapeTypes=[pb.GEOM_BOX] * len(chunk),
+                                              halfExtents=[(tile / 2).tolist()] * len(chunk),
+                                              visualFramePositions=chunk, physicsClientId=client)
+            body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=shape,
+                                      basePosition=box.at_m.tolist(), baseOrientation=orientation,
+                                      physicsClientId=client)
+            pb.changeVisualShape(body, -1, rgbaColor=box.color, physicsClientId=client)
+            bodies.append(body)
     return bodies

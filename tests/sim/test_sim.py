@@ -32,7 +32,7 @@ from runtime.body.skeleton import load_body
 from sim.backend import SimBackend
 from sim.puppet import Puppet, load_puppet
 from sim.render import Renderer, place_labels
-from sim.scene import load_scene
+from sim.scene import _TILE_M, build as scene_build, load_scene
 from sim.urdf import puppet_urdf
 
 SKELETON = load_body()
@@ -341,6 +341,24 @@ def test_a_scene_places_the_agents_and_names_the_look_around_targets() -> None:
     assert rt.behaviour.sampler.environment == tuple(scene.objects_m)
     assert rt.animation.objects.keys() == scene.objects_m.keys()
     np.testing.assert_allclose(rt.animation.root()[0][:, :2], start_m[:, :2])
+
+
+@pytest.mark.parametrize("name", ["plain", "sidewalk"])
+def test_the_scenery_is_every_tile_on_few_bodies(name: str) -> None:
+    """Each body costs the physics step time, so a box's tiles share bodies; none of them is dropped."""
+    scene = load_scene(name)
+    client = pb.connect(pb.DIRECT)
+    try:
+        bodies = scene_build(client, scene)
+        boxes = (scene.ground, *scene.boxes)
+        tiles = sum(int(np.prod(np.maximum(np.ceil(b.size_m[:2] / _TILE_M), 1))) for b in boxes)
+        shapes = [pb.getVisualShapeData(b, physicsClientId=client) for b in bodies]
+        assert sum(len(s) for s in shapes) == tiles
+        assert len(bodies) <= len(boxes) + tiles // 16
+        colors = {tuple(np.round(row[7], 3)) for s in shapes for row in s}
+        assert colors == {tuple(np.round(b.color, 3)) for b in boxes}
+    finally:
+        pb.disconnect(client)
 
 
 def test_a_rendered_frame_shows_the_puppet() -> None:
