@@ -197,16 +197,16 @@ class SimBackend:
         owner = {d: joint.name for joint in self.skeleton.joints for d in joint.dofs}
         effort = [self.physique.effort_nm[owner[self.skeleton.dof(j.name)]] for j in self.joints]
         self._forces = effort
-        self._kp = [self.physique.position_gain] * len(self.joints)
+        self._kp = [self.physique.position_gain[owner[self.skeleton.dof(j.name)]] for j in self.joints]
         self._kd = [self.physique.velocity_gain] * len(self.joints)
         for body in self.bodies:
             if not self.collisions:  # the kinematic base would push other bodies around; puppets pass through
                 for link_index in range(-1, len(info)):
                     pb.setCollisionFilterGroupMask(body, link_index, 0, 0, physicsClientId=c)
-            for i, j, q, force in zip(self._index, self.joints, rest, effort):
+            for i, j, q, force, kp in zip(self._index, self.joints, rest, effort, self._kp):
                 pb.resetJointState(body, i, q, 0.0, physicsClientId=c)
                 pb.setJointMotorControl2(body, i, pb.POSITION_CONTROL, targetPosition=q, force=force,
-                                         maxVelocity=j.max_velocity_rad_s, positionGain=self.physique.position_gain,
+                                         maxVelocity=j.max_velocity_rad_s, positionGain=kp,
                                          velocityGain=self.physique.velocity_gain, physicsClientId=c)
         self._target = np.tile(rest, (n_agents, 1))
         self._lo, self._hi = lo + margin, hi - margin

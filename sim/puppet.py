@@ -154,16 +154,19 @@ def _same_dofs(skeleton: Skeleton, a: int, b: int) -> bool:
 def _merged_physique(physique: Physique, canonical: Skeleton, skeleton: Skeleton, merged_into: list[int],
                      within: list[np.ndarray]) -> Physique:
     """The canonical physique on the reduced skeleton: a merged joint's link carries its chain's shapes where
-    they are at rest, their masses summed; its motors have the strongest of the chain's effort."""
+    they are at rest, their masses summed; its motors have the strongest of the chain's effort and the softest of
+    its position gains."""
     effort: dict[str, float] = {}
+    gain: dict[str, float] = {}
     mass: dict[str, float] = {}
     shapes: dict[str, tuple[Shape, ...]] = {}
     for j, joint in enumerate(canonical.joints):
         target = skeleton.joints[merged_into[j]].name
         effort[target] = max(effort.get(target, 0.0), physique.effort_nm[joint.name])
+        gain[target] = min(gain.get(target, 1.0), physique.position_gain[joint.name])
         if joint.name in physique.mass_kg:
             mass[target] = mass.get(target, 0.0) + physique.mass_kg[joint.name]
         moved = tuple(replace(s, at_m=s.at_m + within[j]) for s in physique.shapes.get(joint.name, ()))
         if moved:
             shapes[target] = shapes.get(target, ()) + moved
-    return replace(physique, effort_nm=effort, mass_kg=mass, shapes=shapes)
+    return replace(physique, effort_nm=effort, position_gain=gain, mass_kg=mass, shapes=shapes)

@@ -47,7 +47,7 @@ class Physique:
 
     body: str
     physics_hz: float
-    position_gain: float
+    position_gain: dict[str, float]       # joint name -> Kp of each of its DOFs (pybullet's positionGain)
     velocity_gain: float
     limit_margin_rad: float               # motor targets stay this far inside the joint limits
     light_link_kg: float
@@ -65,7 +65,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
     scale = skeleton.height_m / root["reference_height_m"].number(0.5, 2.5)
     total_kg = root["mass_kg"].number(1.0, 500.0)
     motor = root["motor"]
-    motor.mapping(allowed=("position_gain", "velocity_gain", "limit_margin_rad"))
+    motor.mapping(allowed=("position_gain", "position_gain_per_joint", "velocity_gain", "limit_margin_rad"))
     colors = {name: node.rgba() for name, node in root["colors"].items()}
     names = [j.name for j in skeleton.joints]
     spine = {skeleton.joints[j].name for j in skeleton.spine}
@@ -86,6 +86,10 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
 
     effort = {name: n.number(0.0, 10000.0, lo_open=True)
               for name, n in per_joint(root["effort_nm"], every=True).items()}
+    gain = motor["position_gain"].number(0.0, 1.0, lo_open=True)
+    gains = {name: gain for name in names} | {
+        name: n.number(0.0, 1.0, lo_open=True)
+        for name, n in per_joint(motor.get("position_gain_per_joint", {}), every=False).items()}
     masses: dict[str, float] = {}
     shapes: dict[str, tuple[Shape, ...]] = {}
     for name, node in per_joint(root["segments"], every=False).items():
@@ -100,7 +104,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
         masses[name] = masses.get(name, 0.0) + torso["mass"].number(0.0, 1.0, lo_open=True) * total_kg / len(spine)
     return Physique(
         body=root["body"].string(), physics_hz=root["physics_hz"].number(30.0, 10000.0),
-        position_gain=motor["position_gain"].number(0.0, 1.0, lo_open=True),
+        position_gain=gains,
         velocity_gain=motor["velocity_gain"].number(0.0, 10.0),
         limit_margin_rad=motor["limit_margin_rad"].number(0.0, 0.05),
         light_link_kg=root["light_link_kg"].number(0.0, 10.0, lo_open=True),

@@ -13,8 +13,15 @@ light_link_kg: 0.02           # each intermediate link of a multi-DOF joint (no 
 physics_hz: 240               # physics steps per second; the control period must be a whole number of steps
 
 motor:                        # pybullet POSITION_CONTROL, per DOF
-  position_gain: 0.3          # Kp: fraction of the position error corrected per physics step; 0.4 and
-                              # above make the 51-DOF spine ring past its limits under fast whole-body moves (measured)
+  position_gain: 0.3          # Kp: fraction of the position error corrected per physics step, for every joint not
+                              # listed below; 0.4 and above make the 51-DOF spine ring past its limits under fast
+                              # whole-body moves, and at 0.5 the reduced body's head overshoots its velocity limit
+                              # (measured: the conformance check)
+  position_gain_per_joint:    # Kp of these joints (l_* mirrored): the chain from the walk's kinematic base to the
+    pelvis: 0.9               # stance foot. A lagging pelvis or leg drags the planted foot along with the base: ten
+    l_hip: 0.9                # walkers on the sidewalk at 120 Hz physics slid 13.3 mm/s with 0.3 here, 0.5 mm/s
+    l_knee: 0.9               # with 0.9 (measured; legs alone at 0.9 left 16 mm/s: the pelvis's three DOFs
+    l_ankle: 0.9              # carry the legs)
   velocity_gain: 1.0          # Kd
   limit_margin_rad: 0.005     # targets stay this far inside the joint limits: a motor holding a joint exactly on
                               # its limit fights pybullet's limit constraint, and the spine whips past (measured)

@@ -148,6 +148,16 @@ def test_a_bad_reduced_body_is_refused_naming_file_and_key(tmp_path: Path) -> No
             SimBackend(body=path)
 
 
+def test_a_bad_position_gain_is_refused_naming_file_and_key(tmp_path: Path) -> None:
+    shipped = (Path(__file__).parents[2] / "configs/bodies/puppet_physique.yaml").read_text(encoding="utf-8")
+    for bad, key in (("l_knee: 1.5", "motor.position_gain_per_joint.l_knee"),
+                     ("l_toe: 0.9", "motor.position_gain_per_joint.l_toe")):
+        path = tmp_path / "bad_physique.yaml"
+        path.write_text(shipped.replace("l_knee: 0.9", bad, 1), encoding="utf-8")
+        with pytest.raises(AmbleError, match=f"bad_physique.yaml: {key}: expected"):
+            SimBackend(physique=path)
+
+
 @pytest.mark.parametrize("body", BODIES)
 def test_urdf_loads_in_pybullet_with_the_skeletons_kinematics(tmp_path: Path, body: str) -> None:
     puppet = load_puppet(body)
@@ -280,6 +290,20 @@ def test_puppets_walk_in_one_world_with_little_stance_foot_slip() -> None:
         backend.close()
     assert slip.walking_m_s > 0.8 and slip.stance_s > 2.0
     assert slip.mean_m_s < SLIP_M_S, backend.status()
+
+
+def test_ten_pedestrians_on_the_sidewalk_keep_their_feet_planted_at_its_physics_rate() -> None:
+    """The sidewalk's lower physics rate (configs/scenes/sidewalk.yaml) holds issue 13's bound: 10 mm/s."""
+    rt = build("happy,sad,angry,worried,neutral", 10, seed=1, scene="sidewalk", backend="sim").open()
+    try:
+        assert rt.backend.physics_hz < 240
+        for _ in range(90):
+            rt.tick()
+        slip = rt.backend.slip()
+    finally:
+        rt.close()
+    assert slip.stance_s > 10.0 and slip.walking_m_s > 0.8
+    assert slip.mean_m_s < 0.01, rt.backend.status()
 
 
 @pytest.mark.parametrize("slide_m_s", [0.0, 0.1])
