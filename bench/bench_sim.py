@@ -1,17 +1,24 @@
 """Benchmark of the simulated puppet: simulated seconds per wall second, and rendering frames per second.
 
-    make bench        # or: .venv/bin/python bench/bench_sim.py
+    make bench        # or: .venv/bin/python bench/bench_sim.py   (also: amble bench sim)
 
 Simulation: the whole tick (runtime + animation + the sim backend: set_root, write,
-physics, read, slip) for 1 and 10 walking puppets at 30 Hz control, no rendering, at the
-puppet's default 240 Hz physics and at the lower rates a scene may choose (the sidewalk
-uses 120 Hz); the stance-foot slip measured in the same run is printed beside. Rendering:
-ER_TINY_RENDERER frames of the sidewalk scene with 6 pedestrians, at 320x240 and 640x480.
-Aims: one puppet at 5x real time or faster including the runtime; 10 puppets at real time
-or faster. The bare physics step is timed too: it bounds what any runtime can reach; and so
-is one step of plain revolute chains of 22, 44 and 88 DOFs, each joint with a POSITION_CONTROL
-motor, built in a DIRECT client with the puppet's solver, to show how a step's cost grows
-with the number of motors.
+physics, read, slip) of walking puppets on the sidewalk at 30 Hz control, no rendering;
+the stance-foot slip measured in the simulator in the same run (``SimBackend.slip()``)
+is printed beside. The puppet is the reduced body (configs/bodies/puppet_reduced.yaml,
+46 DOFs) unless the row says ``puppet`` (the full 88-DOF skeleton). Aims (issue 13): one
+puppet at 240 Hz physics at 5x real time or faster; ten at the sidewalk's physics rate
+(``physics_hz`` of configs/scenes/sidewalk.yaml) at real time or faster with the stance
+foot sliding 10 mm/s or less. Then the curve for 1, 10, 20 and 40 puppets at that rate,
+and ten at other physics rates (what the sidewalk's rate was chosen from).
+
+The bare physics step is timed too (best of five runs, as timeit advises: what other work
+on the machine adds is not the step's cost): it bounds what any runtime can reach. Beside
+it, the step of the scenery alone (visual-only bodies, no puppet), and one step of plain
+revolute chains of 22, 44 and 88 DOFs, each joint with a POSITION_CONTROL motor, built in
+a DIRECT client with the puppet's solver, to show how a step's cost grows with the number
+of motors. Rendering: ER_TINY_RENDERER frames of the sidewalk scene with 6 and 40
+pedestrians, at 320x240 and 640x480.
 """
 
 from __future__ import annotations
@@ -23,18 +30,24 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported (
 import pybullet as pb  # noqa: E402
 
 from runtime import build  # noqa: E402
-from sim.backend import _quiet  # noqa: E402  (pybullet announces a solver switch on stdout)
+from sim.backend import SimBackend, Slip, _quiet  # noqa: E402  (_quiet: pybullet announces a solver switch)
 from sim.render import Renderer  # noqa: E402
+from sim.scene import build as build_scenery, load_scene  # noqa: E402
 
-SIM_SECONDS = {1: 10.0, 10: 3.0}   # puppets -> simulated seconds timed
-PHYSICS_HZ = (240, 120, 60)
+SCENE = "sidewalk"
+REDUCED, FULL = "puppet_reduced", "puppet"
+SIM_SECONDS = {1: 10.0, 10: 3.0, 20: 3.0, 40: 2.0}  # puppets -> simulated seconds timed
+OTHER_RATES_HZ = (30, 60, 120, 240)                # ten puppets at each
 WARMUP_TICKS = 15
-FRAMES = 20
+FRAMES = 10
+REPEATS = 5
 CHAIN_DOFS = (22, 44, 88)
+AIM_ONE, AIM_TEN, AIM_SLIP_M_S = 5.0, 1.0, 0.010
 
 
-def simulated_per_wall(n: int, physics_hz: float, seconds: float) -> tuple[float, str]:
-    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk")
+def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = REDUCED) -> tuple[float, Slip]:
+    """Simulated seconds per wall second of n walking puppets, and their stance-foot slip."""
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body)
     backend = rt.backend
     backend.physics_hz = physics_hz
     rt.open()
@@ -49,30 +62,48 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float) -> tuple[float
         slip = backend.slip()
     finally:
         rt.close()
-    return ticks * rt.period_s / wall, f"{1000 * slip.mean_m_s:.1f} mm/s"
+    return ticks * rt.period_s / wall, slip
 
 
-def physics_step_s(n: int, steps: int = 400) -> float:
+def physics_step_s(n: int, body: str, steps: int = 200) -> float:
     """Wall time of one bare pybullet step for n puppets holding a walking pose (no runtime, no Python
-    per step): the ceiling every simulated-seconds figure above sits under."""
-    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk").open()
-    backend = rt.backend
+    per step), best of REPEATS: the ceiling every simulated-seconds figure sits under."""
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body).open()
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
-        start = time.perf_counter()
-        for _ in range(steps):
-            pb.stepSimulation(physicsClientId=backend.client)
-        return (time.perf_counter() - start) / steps
+        return _best_step_s(rt.backend.client, steps)
     finally:
         rt.close()
 
 
-def chain_step_s(n_dofs: int, steps: int = 200, repeats: int = 5) -> float:
+def scenery_step_s(steps: int = 200) -> float:
+    """Wall time of one pybullet step of the scene's scenery alone (no puppet), best of REPEATS."""
+    client = pb.connect(pb.DIRECT)
+    try:
+        with _quiet():
+            pb.setPhysicsEngineParameter(constraintSolverType=pb.CONSTRAINT_SOLVER_LCP_DANTZIG,
+                                         physicsClientId=client)
+        build_scenery(client, load_scene(SCENE))
+        return _best_step_s(client, steps)
+    finally:
+        pb.disconnect(client)
+
+
+def _best_step_s(client: int, steps: int) -> float:
+    best = float("inf")
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        for _ in range(steps):
+            pb.stepSimulation(physicsClientId=client)
+        best = min(best, (time.perf_counter() - start) / steps)
+    return best
+
+
+def chain_step_s(n_dofs: int, steps: int = 200) -> float:
     """Wall time of one pybullet step of a plain chain of n_dofs revolute joints (axes x, y, z in turn, 5 cm
     links of 0.3 kg, fixed base, no collisions), each held by a POSITION_CONTROL motor, under gravity, with
-    the Dantzig solver the puppet uses (sim/backend.py). The best of ``repeats`` runs of ``steps`` steps,
-    as timeit advises: what other work on the machine adds is not the step's cost."""
+    the Dantzig solver the puppet uses (sim/backend.py), best of REPEATS."""
     client = pb.connect(pb.DIRECT)
     try:
         pb.setTimeStep(1.0 / 240, physicsClientId=client)
@@ -97,19 +128,13 @@ def chain_step_s(n_dofs: int, steps: int = 200, repeats: int = 5) -> float:
                                      targetPositions=[0.1] * n_dofs, forces=[20.0] * n_dofs, physicsClientId=client)
         for _ in range(WARMUP_TICKS):
             pb.stepSimulation(physicsClientId=client)
-        best = float("inf")
-        for _ in range(repeats):
-            start = time.perf_counter()
-            for _ in range(steps):
-                pb.stepSimulation(physicsClientId=client)
-            best = min(best, (time.perf_counter() - start) / steps)
-        return best
+        return _best_step_s(client, steps)
     finally:
         pb.disconnect(client)
 
 
-def frames_per_second(size_px: tuple[int, int]) -> float:
-    rt = build("neutral", 6, seed=1, rate_hz=30.0, backend="sim", scene="sidewalk").open()
+def frames_per_second(n: int, size_px: tuple[int, int]) -> float:
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE).open()
     backend = rt.backend
     try:
         for _ in range(WARMUP_TICKS):
@@ -124,18 +149,46 @@ def frames_per_second(size_px: tuple[int, int]) -> float:
         rt.close()
 
 
+def _row(body: str, n: int, hz: float, speed: float, slip: Slip, aim: str = "") -> str:
+    return (f"{body:>15}{n:>8}{hz:>12g}{speed:>16.2f}{1000 * slip.mean_m_s:>13.1f} mm/s{1000 * slip.p95_m_s:>11.1f}"
+            f" mm/s  {aim}")
+
+
+def _aim(ok: bool, text: str) -> str:
+    return f"{'meets' if ok else 'MISSES'} the aim {text}"
+
+
 def main() -> None:
-    print("simulation: runtime + animation + physics, 30 Hz control, no rendering")
-    print(f"{'puppets':>8}{'physics Hz':>12}{'sim s / wall s':>16}{'stance-foot slip':>18}")
-    for n, seconds in SIM_SECONDS.items():
-        for hz in PHYSICS_HZ:
-            speed, slip = simulated_per_wall(n, hz, seconds)
-            print(f"{n:>8}{hz:>12}{speed:>16.2f}{slip:>18}", flush=True)
-    print("physics alone: one pybullet step (88 POSITION_CONTROL motors per puppet)")
+    scene_hz = load_scene(SCENE).physics_hz or 240.0
+    print(f"simulation: runtime + animation + physics, 30 Hz control, no rendering, the {SCENE} scene")
+    print(f"{'body':>15}{'puppets':>8}{'physics Hz':>12}{'sim s / wall s':>16}{'slip mean':>18}{'slip p95':>16}")
+    speed, slip = simulated_per_wall(1, 240, SIM_SECONDS[1])
+    print(_row(REDUCED, 1, 240, speed, slip, _aim(speed >= AIM_ONE, f">= {AIM_ONE:g}x")), flush=True)
+    speed, slip = simulated_per_wall(10, scene_hz, SIM_SECONDS[10])
+    ok = speed >= AIM_TEN and slip.mean_m_s <= AIM_SLIP_M_S
+    print(_row(REDUCED, 10, scene_hz, speed, slip, _aim(ok, f">= {AIM_TEN:g}x, slip <= {1000 * AIM_SLIP_M_S:g} mm/s "
+                                                          f"({SCENE}'s physics_hz)")), flush=True)
     for n in (1, 10):
-        step = physics_step_s(n)
-        print(f"{n:>8} puppet(s): {step * 1e6:8.0f} us per step; at 240 Hz at most "
-              f"{1 / (240 * step):.2f} simulated s per wall s before any runtime work", flush=True)
+        speed, slip = simulated_per_wall(n, 240 if n == 1 else scene_hz, SIM_SECONDS[n], FULL)
+        print(_row(FULL, n, 240 if n == 1 else scene_hz, speed, slip, "the full skeleton, for comparison"), flush=True)
+    print(f"the curve, at the {SCENE}'s physics rate")
+    for n, seconds in SIM_SECONDS.items():
+        speed, slip = simulated_per_wall(n, scene_hz, seconds)
+        print(_row(REDUCED, n, scene_hz, speed, slip), flush=True)
+    print(f"ten puppets at other physics rates (the {SCENE}'s was chosen from these)")
+    for hz in OTHER_RATES_HZ:
+        speed, slip = simulated_per_wall(10, hz, SIM_SECONDS[10])
+        print(_row(REDUCED, 10, hz, speed, slip), flush=True)
+
+    print("physics alone: one bare pybullet step, best of five runs")
+    dofs = {body: len(SimBackend(body=body).joints) for body in (REDUCED, FULL)}  # no simulator yet
+    for n in (1, 10):
+        reduced, full = physics_step_s(n, REDUCED), physics_step_s(n, FULL)
+        print(f"{n:>8} puppet(s): {REDUCED} ({dofs[REDUCED]} DOFs) {reduced * 1e6:7.0f} us, "
+              f"{FULL} ({dofs[FULL]} DOFs) {full * 1e6:7.0f} us "
+              f"({full / reduced:.1f}x); before any runtime work, at most {1 / (240 * reduced):.2f} simulated s "
+              f"per wall s at 240 Hz, {1 / (scene_hz * reduced):.2f} at {scene_hz:g} Hz", flush=True)
+    print(f"   the {SCENE}'s scenery alone: {scenery_step_s() * 1e6:7.0f} us per step", flush=True)
     print("plain chains: one pybullet step, every revolute joint with a POSITION_CONTROL motor")
     first = None
     for n in CHAIN_DOFS:
@@ -143,10 +196,12 @@ def main() -> None:
         first = first or (n, step)
         print(f"{n:>8} DOFs: {step * 1e6:8.0f} us per step  ({step / first[1]:5.1f}x the {first[0]}-DOF chain; "
               f"DOFs squared: {(n / first[0]) ** 2:4.0f}x)", flush=True)
-    print("rendering: ER_TINY_RENDERER, sidewalk scene, 6 pedestrians")
-    print(f"{'size':>10}{'frames/s':>10}")
-    for size in ((320, 240), (640, 480)):
-        print(f"{size[0]}x{size[1]:<4}{frames_per_second(size):>10.1f}", flush=True)
+
+    print(f"rendering: ER_TINY_RENDERER, the {SCENE} scene")
+    print(f"{'pedestrians':>12}{'size':>10}{'frames/s':>10}")
+    for n in (6, 40):
+        for size in ((320, 240), (640, 480)):
+            print(f"{n:>12}{size[0]:>6}x{size[1]:<4}{frames_per_second(n, size):>9.1f}", flush=True)
 
 
 if __name__ == "__main__":
