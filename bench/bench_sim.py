@@ -17,8 +17,12 @@ on the machine adds is not the step's cost): it bounds what any runtime can reac
 it, the step of the scenery alone (visual-only bodies, no puppet), and one step of plain
 revolute chains of 22, 44 and 88 DOFs, each joint with a POSITION_CONTROL motor, built in
 a DIRECT client with the puppet's solver, to show how a step's cost grows with the number
-of motors. Rendering: ER_TINY_RENDERER frames of the sidewalk scene with 6 and 40
-pedestrians, at 320x240 and 640x480.
+of motors. Forty pedestrians, all physical, 6 physical and 34 posed kinematically
+(``SimBackend(physical=6)``), or all kinematic: the step, simulated seconds per wall second
+without and with a 640x480 video rendered at the camera's 15 frames/s, and beside them the
+step of the way kinematic pedestrians were not built (puppets with their motors off).
+Rendering: ER_TINY_RENDERER frames of the sidewalk scene with 6 and 40 pedestrians, at
+320x240 and 640x480.
 """
 
 from __future__ import annotations
@@ -45,19 +49,26 @@ CHAIN_DOFS = (22, 44, 88)
 AIM_ONE, AIM_TEN, AIM_SLIP_M_S = 5.0, 1.0, 0.010
 
 
-def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = REDUCED) -> tuple[float, Slip]:
-    """Simulated seconds per wall second of n walking puppets, and their stance-foot slip."""
-    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body)
+def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = REDUCED, physical: int | None = None,
+                       video_px: tuple[int, int] | None = None) -> tuple[float, Slip]:
+    """Simulated seconds per wall second of n walking puppets (the first ``physical`` simulated, the others posed
+    kinematically; None: all simulated), and their stance-foot slip. With ``video_px``, a frame of that size is
+    rendered at the scene camera's rate as well, as ``amble run --render`` does."""
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body, physical=physical)
     backend = rt.backend
     backend.physics_hz = physics_hz
     rt.open()
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
+        renderer = Renderer(backend, video_px, rt.agents.presets) if video_px else None
+        every = int(round(1 / (backend.scene.camera.fps * rt.period_s)))  # ticks per video frame
         ticks = int(round(seconds / rt.period_s))
         start = time.perf_counter()
-        for _ in range(ticks):
+        for k in range(ticks):
             rt.tick()
+            if renderer is not None and k % every == 0:
+                renderer.frame(every * rt.period_s)
         wall = time.perf_counter() - start
         slip = backend.slip()
     finally:
@@ -65,14 +76,43 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = RE
     return ticks * rt.period_s / wall, slip
 
 
-def physics_step_s(n: int, body: str, steps: int = 200) -> float:
+def physics_step_s(n: int, body: str = REDUCED, physical: int | None = None, steps: int = 200) -> float:
     """Wall time of one bare pybullet step for n puppets holding a walking pose (no runtime, no Python
     per step), best of REPEATS: the ceiling every simulated-seconds figure sits under."""
-    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body).open()
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body, physical=physical).open()
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
         return _best_step_s(rt.backend.client, steps)
+    finally:
+        rt.close()
+
+
+def motors_off_step_s(n: int, physical: int, steps: int = 100) -> float:
+    """What the kinematic pedestrians were not made of, measured: n puppets on the sidewalk, all of them pybullet
+    multibodies, those past ``physical`` with their motors off (force 0) and their joints set back to where they
+    were after each step (else their free joints fall onto their limits). Wall time of one step and those resets,
+    best of REPEATS."""
+    rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE).open()
+    backend = rt.backend
+    try:
+        for _ in range(WARMUP_TICKS):
+            rt.tick()
+        c, index = backend.client, backend._index
+        held = []
+        for body in backend.bodies[physical:]:
+            pb.setJointMotorControlArray(body, index, pb.VELOCITY_CONTROL, targetVelocities=[0.0] * len(index),
+                                         forces=[0.0] * len(index), physicsClientId=c)
+            held.append((body, [[s[0]] for s in pb.getJointStates(body, index, physicsClientId=c)]))
+        best = float("inf")
+        for _ in range(REPEATS):
+            start = time.perf_counter()
+            for _ in range(steps):
+                pb.stepSimulation(physicsClientId=c)
+                for body, q in held:
+                    pb.resetJointStatesMultiDof(body, index, targetValues=q, physicsClientId=c)
+            best = min(best, (time.perf_counter() - start) / steps)
+        return best
     finally:
         rt.close()
 
@@ -196,6 +236,18 @@ def main() -> None:
         first = first or (n, step)
         print(f"{n:>8} DOFs: {step * 1e6:8.0f} us per step  ({step / first[1]:5.1f}x the {first[0]}-DOF chain; "
               f"DOFs squared: {(n / first[0]) ** 2:4.0f}x)", flush=True)
+
+    print(f"forty pedestrians, physical and kinematic ({SCENE}, {scene_hz:g} Hz physics; a kinematic one is posed "
+          "at its targets with no physics)")
+    print(f"{'physical':>12}{'step':>10}{'sim s / wall s':>16}{'with a 640x480 video':>22}{'slip mean':>12}")
+    for physical in (40, 6, 0):
+        step = physics_step_s(40, physical=physical)
+        speed, slip = simulated_per_wall(40, scene_hz, SIM_SECONDS[40], physical=physical)
+        video, _ = simulated_per_wall(40, scene_hz, SIM_SECONDS[40], physical=physical, video_px=(640, 480))
+        print(f"{physical:>12}{step * 1e6:>8.0f}us{speed:>16.2f}{video:>22.2f}{1000 * slip.mean_m_s:>7.1f} mm/s",
+              flush=True)
+    print(f"   not chosen: 6 driven + 34 puppets with their motors off, joints reset each step: "
+          f"{motors_off_step_s(40, 6) * 1e6:.0f} us per step", flush=True)
 
     print(f"rendering: ER_TINY_RENDERER, the {SCENE} scene")
     print(f"{'pedestrians':>12}{'size':>10}{'frames/s':>10}")

@@ -115,6 +115,9 @@ def _add_body_options(p: argparse.ArgumentParser) -> None:
                    f"(default plain; shipped: {', '.join(config.shipped('scenes'))})")
     p.add_argument("--body", metavar="NAME", help="simulated body for --backend sim, shipped name or YAML path "
                    "(default puppet_reduced: 46 joints mapped from the skeleton's 88; puppet: all 88)")
+    p.add_argument("--physical", type=int, metavar="N", help="for --backend sim: simulate the first N pedestrians "
+                   "only; the others are posed kinematically, at their targets with no physics (a far crowd in a "
+                   "video; default: all simulated)")
     p.add_argument("--rig", metavar="NAME", help="servo rig for --backend dynamixel, shipped name or YAML path "
                    f"(default upper_body_xl430; shipped: {', '.join(config.shipped('rigs'))})")
     p.add_argument("--port", metavar="P", help="servo bus serial port, or 'emulated' for an in-process emulated "
@@ -189,8 +192,8 @@ def _run(args: argparse.Namespace) -> int:
     _log_to_stderr(logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO)
     _check_run_options(args)
     available = available_memory_bytes()  # before the agents take their share
-    options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud), ("body", args.body))
-               if v is not None}
+    options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud), ("body", args.body),
+                                 ("physical", args.physical)) if v is not None}
     if args.backend == "sim":
         options["gui"] = args.gui
     rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
@@ -281,8 +284,8 @@ def _serve(args: argparse.Namespace) -> int:
     if Path(args.styles_dir).is_file():
         raise InputError(f"--styles-dir {args.styles_dir}: is a file; give a folder for the saved styles")
     check_writable(Path(args.styles_dir) / "style.yaml", "--styles-dir")  # the tuner saves there
-    options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud), ("body", args.body))
-               if v is not None}
+    options = {k: v for k, v in (("rig", args.rig), ("port", args.port), ("baud_bps", args.baud), ("body", args.body),
+                                 ("physical", args.physical)) if v is not None}
     rt = build(args.agent, args.agents, seed=args.seed, rate_hz=args.rate, backend=args.backend, scene=args.scene,
                observations=args.observations, script=args.script, individual=not args.identical,
                configs=args.configs, **options)
@@ -370,8 +373,10 @@ def _check_run_options(args: argparse.Namespace) -> None:
     if not 0 <= args.view_agent < args.agents:
         raise InputError(f"--view-agent {args.view_agent}: the run has agents 0..{args.agents - 1}")
     args.backend = args.backend or ("sim" if args.scene or args.render or args.gui else "record")
-    if (args.scene or args.render or args.gui or args.body) and args.backend != "sim":
-        raise InputError("--scene, --body, --render and --gui apply to --backend sim only")
+    if (args.scene or args.render or args.gui or args.body or args.physical is not None) and args.backend != "sim":
+        raise InputError("--scene, --body, --physical, --render and --gui apply to --backend sim only")
+    if args.physical is not None and args.physical < 0:
+        raise InputError(f"--physical {args.physical}: give how many pedestrians to simulate, 0 or more")
     if args.render_size and not args.render:
         _warn(f"--render-size {args.render_size} applies to --render only: no video is made; add --render PATH.mp4")
     if any(v is not None for v in (args.rig, args.port, args.baud)) and args.backend != "dynamixel":

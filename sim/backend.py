@@ -22,6 +22,14 @@ Array call. The control period must be a whole number of physics steps, checked 
 open. After every tick the stance foot (the lower one) is located in the simulator and
 its sliding is measured: ``slip()`` and ``status()`` report it.
 
+A crowd far from the camera may be posed kinematically (``physical=N``, ``amble run --physical N``:
+only agents 0 .. N - 1 are simulated). A kinematic pedestrian has no puppet in the physics
+world: each of its segments' shapes is a body with no joints and no mass, put each tick where
+``Skeleton.fk`` of its targets puts that segment's link; ``read`` gives its targets back, its feet
+count in no slip, and ``status()`` says which pedestrians are physical. Measured
+(``bench/bench_sim.py``): a puppet multibody with its motors off would still cost the step a
+quarter of a driven one, for its free joints; these bodies cost it next to nothing.
+
 ``set_root`` is this backend's one addition to the Backend protocol: the loop calls it,
 when a backend has it, with ``Animation.root()`` before ``write``. Many puppets (one per
 agent) share one world and pass through each other. DIRECT mode (headless) unless
@@ -47,13 +55,14 @@ import numpy as np
 from drivers.backend import JointState
 from runtime.body.joints import JointMap, JointSpec, limits, safe_targets
 from runtime.base.errors import AmbleError
-from runtime.body.skeleton import Skeleton, wrap_angle
+from runtime.body.skeleton import Skeleton, euler, wrap_angle
 
 from .puppet import Puppet, load_puppet
 from .scene import Scene, build, load_scene
-from .urdf import Physique, puppet_urdf
+from .urdf import Physique, primitives, puppet_urdf, rpy
 
 _log = logging.getLogger("amble.sim")
+_SHAPES_PER_BODY = 16      # the most shapes pybullet keeps of one visual shape array (sim/scene.py)
 _STANCE_SETTLE_S = 1.0     # slip is not counted while the puppets catch up with their first pose
 _STANCE_FOOT_M = 0.03      # a foot this close to the ground (sole height) can be the stance foot
 
@@ -93,13 +102,18 @@ class SimBackend:
 
     def __init__(self, body: str | Path = "puppet_reduced", physique: str | Path = "puppet_physique",
                  scene: Scene | str | Path | None = None, gui: bool = False, collisions: bool = False,
-                 interpolate: bool = True, joint_space: Literal["canonical", "body"] = "canonical") -> None:
+                 interpolate: bool = True, joint_space: Literal["canonical", "body"] = "canonical",
+                 physical: int | None = None) -> None:
         """body: a reduced body (the shipped ``puppet_reduced``, 46 DOFs) or a canonical skeleton (``puppet``:
         all 88 DOFs), shipped name or path. joint_space: ``canonical`` (``open`` gets the runtime's canonical
         joints, mapped onto the body's) or ``body`` (the body's own joints, ``joints``, as the conformance
-        check drives them)."""
+        check drives them). physical: how many pedestrians, the first ones (agents 0 .. physical - 1), are
+        simulated; the others are posed kinematically (below). None: all of them."""
         if joint_space not in ("canonical", "body"):
             raise AmbleError(f"joint_space must be 'canonical' or 'body', got {joint_space!r}")
+        if physical is not None and (isinstance(physical, bool) or not isinstance(physical, int) or physical < 0):
+            raise AmbleError(f"physical: expected how many pedestrians are simulated (0 or more), got {physical!r}")
+        self.physical = physical
         self.puppet: Puppet = load_puppet(body, physique)
         self.skeleton: Skeleton = self.puppet.skeleton
         self.physique: Physique = self.puppet.physique
@@ -117,6 +131,7 @@ class SimBackend:
         self.bodies: list[int] = []
         self.n_agents = 0
         self._map: JointMap | None = None
+        self.is_physical = np.zeros(0, dtype=bool)  # per agent, once open
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
 
     # -- lifecycle --------------------------------------------------------------------------------
@@ -174,8 +189,10 @@ class SimBackend:
         flags = pb.URDF_USE_INERTIA_FROM_FILE
         if self.collisions:
             flags |= pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-        self.bodies = []
-        for k in range(n_agents):
+        n_physical = n_agents if self.physical is None else min(self.physical, n_agents)
+        self.is_physical = np.arange(n_agents) < n_physical  # (n_agents,)
+        self.bodies = []  # the physical pedestrians' puppets
+        for k in range(n_physical):
             path = Path(self._tmp.name) / f"puppet{k}.urdf"
             path.write_text(puppet_urdf(self.skeleton, self.physique, self.scene.clothes_of(k), f"puppet{k}",
                                         collision=self.collisions),
@@ -183,12 +200,7 @@ class SimBackend:
             self.bodies.append(pb.loadURDF(str(path), [start_m[k, 0], start_m[k, 1], stand_m],
                                            pb.getQuaternionFromEuler((0.0, 0.0, heading[k])), useFixedBase=True,
                                            flags=flags, physicsClientId=c))
-        first = self.bodies[0]
-        info = [pb.getJointInfo(first, i, physicsClientId=c) for i in range(pb.getNumJoints(first, c))]
-        by_name = {row[1].decode(): row[0] for row in info}
-        link = {row[12].decode(): row[0] for row in info}
-        self._index = [by_name[name] for name in self.skeleton.names]
-        self._feet = [link["l_ankle"], link["r_ankle"]]
+        self._shown = [self._segments(k) for k in range(n_physical, n_agents)]  # the kinematic ones'
         heel, toe = (self.skeleton.sites[f"l_{s}"][1] for s in ("heel", "toe"))
         self._sole = [(heel + toe) / 2, (heel + toe) / 2 * [1, -1, 1]]
         lo, hi, _ = limits(self.joints)
@@ -199,6 +211,13 @@ class SimBackend:
         self._forces = effort
         self._kp = [self.physique.position_gain[owner[self.skeleton.dof(j.name)]] for j in self.joints]
         self._kd = [self.physique.velocity_gain] * len(self.joints)
+        if self.bodies:
+            first = self.bodies[0]
+            info = [pb.getJointInfo(first, i, physicsClientId=c) for i in range(pb.getNumJoints(first, c))]
+            by_name = {row[1].decode(): row[0] for row in info}
+            link = {row[12].decode(): row[0] for row in info}
+            self._index = [by_name[name] for name in self.skeleton.names]
+            self._feet = [link["l_ankle"], link["r_ankle"]]
         for body in self.bodies:
             if not self.collisions:  # the kinematic base would push other bodies around; puppets pass through
                 for link_index in range(-1, len(info)):
@@ -209,6 +228,7 @@ class SimBackend:
                                          maxVelocity=j.max_velocity_rad_s, positionGain=kp,
                                          velocityGain=self.physique.velocity_gain, physicsClientId=c)
         self._target = np.tile(rest, (n_agents, 1))
+        self._velocity = np.zeros_like(self._target)  # of the eased targets in the last tick, rad/s
         self._lo, self._hi = lo + margin, hi - margin
         self._written = np.tile(np.clip(0.0, *limits(self._driven)[:2]), (n_agents, 1))  # the last targets given
         self._previous = self._target.copy()
@@ -216,14 +236,67 @@ class SimBackend:
         self._heading = heading.copy()
         self._root_before, self._heading_before = self._root.copy(), self._heading.copy()
         self._t_s = 0.0
-        self._stance = np.full(n_agents, -1)
-        self._stance_xy = np.zeros((n_agents, 2))
+        self._stance = np.full(n_physical, -1)
+        self._stance_xy = np.zeros((n_physical, 2))
         self._slip_m = 0.0
         self._stance_s = 0.0
         self._slip_speeds: list[np.ndarray] = []
         self._walked_m = 0.0
         self._walked_s = 0.0
-        self._last_root_xy = self._root[:, :2].copy()
+        self._last_root_xy = self._root[:n_physical, :2].copy()
+        self._pose_kinematic()
+
+    def _segments(self, agent: int) -> list[tuple[int, int]]:
+        """A kinematic pedestrian: the shapes of each of its segments as a body with no joints and no mass (one per
+        segment and colour), nothing for the physics step to do; (joint index, body id) each.
+
+        Cheapest of what was measured (bench/bench_sim.py): a puppet's own multibody with its motors off still
+        costs the step a quarter of what a driven one does (its 46 free joints), and resetting its joints each
+        step costs as much again; these bodies cost the step next to nothing and are posed once a tick.
+        """
+        import pybullet as pb
+
+        c = self.client
+        geometry = {"box": pb.GEOM_BOX, "sphere": pb.GEOM_SPHERE, "cylinder": pb.GEOM_CYLINDER}
+        palette = {**self.physique.colors, **self.scene.clothes_of(agent)}
+        out = []
+        for j, joint in enumerate(self.skeleton.joints):
+            by_color: dict[str, list] = {}
+            for shape in self.physique.shapes.get(joint.name, ()):
+                by_color.setdefault(shape.color, []).extend(primitives(shape))
+            for color, parts in by_color.items():
+                for first in range(0, len(parts), _SHAPES_PER_BODY):
+                    chunk = parts[first:first + _SHAPES_PER_BODY]
+                    shape = pb.createVisualShapeArray(
+                        shapeTypes=[geometry[kind] for kind, *_ in chunk],
+                        halfExtents=[[d / 2 for d in dims] if kind == "box" else [0.0] * 3 for kind, dims, *_ in chunk],
+                        radii=[0.0 if kind == "box" else dims[0] for kind, dims, *_ in chunk],
+                        lengths=[dims[1] if kind == "cylinder" else 0.0 for kind, dims, *_ in chunk],
+                        visualFramePositions=[centre.tolist() for _, _, centre, _ in chunk],
+                        visualFrameOrientations=[pb.getQuaternionFromEuler(rpy(rot)) for *_, rot in chunk],
+                        physicsClientId=c)
+                    body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=shape,
+                                              physicsClientId=c)
+                    pb.changeVisualShape(body, -1, rgbaColor=palette[color], physicsClientId=c)
+                    out.append((j, body))
+        return out
+
+    def _pose_kinematic(self) -> None:
+        """Put each kinematic pedestrian's segments where its targets and root put them (``Skeleton.fk``: the
+        frames of the puppet's links)."""
+        import pybullet as pb
+
+        if not self._shown:
+            return
+        kinematic = ~self.is_physical
+        rot, pos = self.skeleton.fk(self._target[kinematic], self._root[kinematic], self._heading[kinematic])
+        n_joints = len(self.skeleton.joints)
+        angles = euler(rot.reshape(-1, 3, 3), (2, 1, 0))[:, ::-1].reshape(len(self._shown), n_joints, 3)
+        for row, segments in enumerate(self._shown):
+            for j, body in segments:
+                pb.resetBasePositionAndOrientation(body, pos[row, j].tolist(),
+                                                   pb.getQuaternionFromEuler(angles[row, j].tolist()),
+                                                   physicsClientId=self.client)
 
     def physics_steps(self, dt_s: float) -> int:
         """Physics steps in dt_s; AmbleError naming both periods unless it is a whole number."""
@@ -289,19 +362,24 @@ class SimBackend:
                                                  targetPositions=target[k].tolist(), forces=self._forces,
                                                  positionGains=self._kp, velocityGains=self._kd, physicsClientId=c)
             pb.stepSimulation(physicsClientId=c)
+        self._velocity = (self._target - self._previous) / dt_s
+        self._pose_kinematic()
         self._root_before, self._heading_before = self._root, self._heading
         self._previous = self._target
         self._t_s += dt_s
         self._measure_slip(dt_s)
 
     def read(self) -> JointState:
-        """Measured positions (n_agents, n_joints) rad and velocities rad/s, from getJointStates."""
+        """Positions (n_agents, n_joints) rad and velocities rad/s: the physical pedestrians' measured
+        (getJointStates), the kinematic ones' targets."""
         import pybullet as pb
 
         self._require_open()
-        states = [pb.getJointStates(body, self._index, physicsClientId=self.client) for body in self.bodies]
-        position = np.array([[s[0] for s in body] for body in states])
-        velocity = np.array([[s[1] for s in body] for body in states])
+        position, velocity = self._target.copy(), self._velocity.copy()
+        for k, body in enumerate(self.bodies):  # the physical ones come first
+            states = pb.getJointStates(body, self._index, physicsClientId=self.client)
+            position[k] = [state[0] for state in states]
+            velocity[k] = [state[1] for state in states]
         return JointState(position, velocity, {})
 
     def _require_open(self) -> None:
@@ -317,22 +395,24 @@ class SimBackend:
         return self._heading.copy()
 
     def feet_m(self) -> np.ndarray:
-        """World sole centres (n_agents, 2, 3) m of the left and right foot, measured in the simulator."""
+        """World sole centres (n_physical, 2, 3) m of the left and right foot of each physical pedestrian, measured
+        in the simulator."""
         import pybullet as pb
 
-        out = np.empty((self.n_agents, 2, 3))
+        out = np.empty((len(self.bodies), 2, 3))
         for k, body in enumerate(self.bodies):
-            for side, (state, sole) in enumerate(zip(pb.getLinkStates(body, self._feet, computeForwardKinematics=True,
-                                                                             physicsClientId=self.client),
-                                                     self._sole)):
+            states = pb.getLinkStates(body, self._feet, computeForwardKinematics=True, physicsClientId=self.client)
+            for side, (state, sole) in enumerate(zip(states, self._sole)):
                 rot = np.array(pb.getMatrixFromQuaternion(state[5])).reshape(3, 3)
                 out[k, side] = np.array(state[4]) + rot @ sole
         return out
 
     def _measure_slip(self, dt_s: float) -> None:
+        """The physical pedestrians' stance feet (a kinematic one's feet are where the walk put them)."""
+        physical = np.flatnonzero(self.is_physical)
         feet = self.feet_m()
         lower = np.argmin(feet[:, :, 2], axis=1)
-        rows = np.arange(self.n_agents)
+        rows = np.arange(len(physical))
         xy = feet[rows, lower, :2]
         grounded = feet[rows, lower, 2] <= _STANCE_FOOT_M  # the ground is z = 0
         same = (lower == self._stance) & grounded
@@ -341,10 +421,11 @@ class SimBackend:
             self._slip_m += float(slide.sum())
             self._stance_s += dt_s * int(same.sum())
             self._slip_speeds.append(slide / dt_s)
+        root_xy = self._root[physical, :2]
         if self._t_s > _STANCE_SETTLE_S:
-            self._walked_m += float(np.linalg.norm(self._root[:, :2] - self._last_root_xy, axis=1).sum())
-            self._walked_s += dt_s * self.n_agents
-        self._last_root_xy = self._root[:, :2].copy()
+            self._walked_m += float(np.linalg.norm(root_xy - self._last_root_xy, axis=1).sum())
+            self._walked_s += dt_s * len(physical)
+        self._last_root_xy = root_xy.copy()
         self._stance, self._stance_xy = np.where(grounded, lower, -1), xy
 
     def slip(self) -> Slip:
@@ -355,5 +436,10 @@ class SimBackend:
 
     def status(self) -> str:
         s = self.slip()
-        return (f"stance-foot slip {1000 * s.mean_m_s:.1f} mm/s mean, {1000 * s.p95_m_s:.1f} mm/s 95th percentile "
+        text = (f"stance-foot slip {1000 * s.mean_m_s:.1f} mm/s mean, {1000 * s.p95_m_s:.1f} mm/s 95th percentile "
                 f"(walking {s.walking_m_s:.2f} m/s; {math.floor(s.stance_s)} s of stance)")
+        n_physical = int(self.is_physical.sum())
+        if n_physical < self.n_agents:
+            which = f"agents 0-{n_physical - 1}" if n_physical > 1 else "agent 0" if n_physical else "none"
+            text += f"; physical: {which}, the other {self.n_agents - n_physical} posed kinematically"
+        return text

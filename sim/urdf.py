@@ -169,7 +169,7 @@ def _z_onto(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _rpy(rot: np.ndarray) -> np.ndarray:
+def rpy(rot: np.ndarray) -> np.ndarray:
     """URDF roll, pitch, yaw (fixed axes x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll))."""
     return euler(rot[None], (2, 1, 0))[0, ::-1]
 
@@ -178,7 +178,7 @@ def _f(values: object) -> str:
     return " ".join(f"{float(v):.6g}" for v in np.atleast_1d(values))
 
 
-def _primitives(shape: Shape) -> list[tuple[str, tuple[float, ...], np.ndarray, np.ndarray]]:
+def primitives(shape: Shape) -> list[tuple[str, tuple[float, ...], np.ndarray, np.ndarray]]:
     """URDF primitives (kind, dimensions, centre, rotation) of a shape: a capsule is a cylinder and two spheres."""
     if shape.kind != "capsule":
         return [(shape.kind, shape.size_m, shape.at_m, shape.rotation)]
@@ -210,7 +210,7 @@ def _bounds(shapes: tuple[Shape, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounding box (lo, hi) of a segment's shapes, for its inertia."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for shape in shapes:
-        for kind, dims, centre, rot in _primitives(shape):
+        for kind, dims, centre, rot in primitives(shape):
             half = _half_extent(kind, dims, rot)
             lo, hi = np.minimum(lo, centre - half), np.maximum(hi, centre + half)
     return lo, hi
@@ -264,8 +264,8 @@ def _link(name: str, mass_kg: float, shapes: tuple[Shape, ...], collision: bool)
              f'<mass value="{_f(mass_kg)}"/>',
              f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/>', "</inertial>"]
     for shape in shapes:
-        for kind, dims, centre, rot in _primitives(shape):
-            origin, geometry = f'<origin xyz="{_f(centre)}" rpy="{_f(_rpy(rot))}"/>', _geometry(kind, dims)
+        for kind, dims, centre, rot in primitives(shape):
+            origin, geometry = f'<origin xyz="{_f(centre)}" rpy="{_f(rpy(rot))}"/>', _geometry(kind, dims)
             lines += ["<visual>", origin, "<geometry>", geometry, "</geometry>",
                       f'<material name="{shape.color}"/>', "</visual>"]
             if collision and not shape.visual_only:

@@ -355,6 +355,77 @@ def test_sad_and_happy_pedestrians_move_differently_in_the_sim() -> None:
     assert measured["sad"][1] > measured["happy"][1] + 0.2           # head bowed, rad
 
 
+# -- kinematic pedestrians -----------------------------------------------------------------------
+def test_kinematic_pedestrians_read_back_their_targets_and_leave_nothing_to_simulate() -> None:
+    backend = SimBackend(scene="plain", physical=1)
+    backend.open(DOFS, 3, 1 / 30)
+    try:
+        c = backend.client
+        rng = np.random.default_rng(7)
+        target = np.clip(rng.uniform(-0.3, 0.3, (3, len(DOFS))), LO, HI)
+        for _ in range(45):
+            backend.write(target)
+            backend.advance(1 / 30)
+        state = backend.read()
+        mapped = np.clip(_mapped(backend, target), backend._lo, backend._hi)
+        np.testing.assert_allclose(state.position_rad[1:], mapped[1:], atol=1e-9)  # exactly where they were put
+        assert np.abs(state.position_rad[0] - mapped[0]).max() < TRACK_RAD  # the physical one, as it tracks
+        # The world's joints are the physical pedestrian's alone: the others cost the solver nothing.
+        joints = [pb.getNumJoints(pb.getBodyUniqueId(i, c), c) for i in range(pb.getNumBodies(c))]
+        assert sum(joints) == len(backend.joints) and len(backend.bodies) == 1
+        assert backend.feet_m().shape == (1, 2, 3)
+        assert "physical: agent 0, the other 2 posed kinematically" in backend.status()
+    finally:
+        backend.close()
+
+
+def test_a_kinematic_pedestrian_is_where_its_puppet_would_be_and_looks_the_same() -> None:
+    """The same random pose, set exactly on a physical puppet's joints and given to a kinematic one at the same
+    place: each segment of the kinematic one has its link's world frame, and the two frames rendered agree."""
+    q = np.clip(np.random.default_rng(9).uniform(-0.4, 0.4, len(DOFS)), LO, HI)[None]
+    frames, images = [], []
+    for physical in (None, 0):
+        backend = SimBackend(scene="plain", physical=physical)
+        backend.open(DOFS, 1, 1 / 30)
+        try:
+            c = backend.client
+            backend.write(q)  # rate-limited from rest: what it gives is the pose both get
+            body_q = np.clip(_mapped(backend, backend._written), backend._lo, backend._hi)[0]
+            root_m, heading_rad = np.array([[1.0, -0.5, 0.95]]), np.array([2.5])
+            backend.set_root(root_m, heading_rad)
+            backend._target = body_q[None]
+            backend._pose_kinematic()
+            if physical is None:
+                pb.resetBasePositionAndOrientation(backend.bodies[0], root_m[0].tolist(),
+                                                   pb.getQuaternionFromEuler((0.0, 0.0, 2.5)), physicsClientId=c)
+                for i, angle in zip(backend._index, body_q):
+                    pb.resetJointState(backend.bodies[0], i, angle, physicsClientId=c)
+                link = {pb.getJointInfo(backend.bodies[0], i, c)[12].decode(): i
+                        for i in range(pb.getNumJoints(backend.bodies[0], c))}
+                frames.append({j: pb.getLinkState(backend.bodies[0], link[backend.skeleton.joints[j].name],
+                                                  computeForwardKinematics=True, physicsClientId=c)[4:6]
+                               for j, joint in enumerate(backend.skeleton.joints)
+                               if backend.physique.shapes.get(joint.name)})
+            else:
+                frames.append({j: pb.getBasePositionAndOrientation(body, c) for j, body in backend._shown[0]})
+            images.append(Renderer(backend, (320, 240)).frame().astype(int))
+        finally:
+            backend.close()
+    assert frames[0].keys() == frames[1].keys() and len(frames[0]) == 20
+    for j, (at, turn) in frames[0].items():
+        np.testing.assert_allclose(frames[1][j][0], at, atol=1e-6)
+        np.testing.assert_allclose(np.abs(np.dot(frames[1][j][1], turn)), 1.0, atol=1e-6)  # the same rotation
+    differ = np.abs(images[0] - images[1]).sum(axis=2) > 30
+    assert differ.mean() < 0.001, f"{differ.mean():.2%} of the pixels differ"
+
+
+def test_only_the_first_pedestrians_asked_for_are_physical_through_the_cli(tmp_path: Path) -> None:
+    proc = _amble(tmp_path, "run", "--scene", "sidewalk", "--agents", 4, "--physical", 2, "--seconds", 1)
+    assert "physical: agents 0-1, the other 2 posed kinematically" in proc.stdout
+    with pytest.raises(AmbleError, match="physical: expected how many"):
+        SimBackend(physical=-1)
+
+
 # -- scenes and rendering -------------------------------------------------------------------------
 def test_a_scene_places_the_agents_and_names_the_look_around_targets() -> None:
     scene = load_scene("sidewalk")
@@ -451,6 +522,8 @@ def test_render_mistakes_are_one_line_errors(tmp_path: Path) -> None:
                           (("--scene", "moon"), "configs/scenes"),
                           (("--backend", "record", "--scene", "sidewalk"), "apply to --backend sim only"),
                           (("--body", "puppet"), "apply to --backend sim only"),
+                          (("--physical", "2"), "apply to --backend sim only"),
+                          (("--backend", "sim", "--physical", "-1"), "0 or more"),
                           (("--backend", "sim", "--body", "moon"), "configs/bodies"),
                           (("--backend", "sim", "--rate", "100"), "whole multiple of the physics step")):
         proc = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "--seconds", "1", *args], cwd=tmp_path,
