@@ -31,6 +31,7 @@ import os
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported (pybullet imports it too)
+import numpy as np  # noqa: E402
 import pybullet as pb  # noqa: E402
 
 from runtime import build  # noqa: E402
@@ -54,6 +55,18 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = RE
     """Simulated seconds per wall second of n walking puppets (the first ``physical`` simulated, the others posed
     kinematically; None: all simulated), and their stance-foot slip. With ``video_px``, a frame of that size is
     rendered at the scene camera's rate as well, as ``amble run --render`` does."""
+    speed, slip, _ = _walk(n, physics_hz, seconds, body, physical, video_px)
+    return speed, slip
+
+
+def arm_lag_rad(physics_hz: float, seconds: float = 3.0) -> float:
+    """How far the arms trail their targets (99th percentile of |measured - mapped target| over the arm joints of
+    ten walking puppets, each tick, rad): what a lower physics rate costs beside the slip."""
+    return _walk(10, physics_hz, seconds, REDUCED, None, None)[2]
+
+
+def _walk(n: int, physics_hz: float, seconds: float, body: str, physical: int | None,
+          video_px: tuple[int, int] | None) -> tuple[float, Slip, float]:
     rt = build("neutral", n, seed=1, rate_hz=30.0, backend="sim", scene=SCENE, body=body, physical=physical)
     backend = rt.backend
     backend.physics_hz = physics_hz
@@ -63,17 +76,22 @@ def simulated_per_wall(n: int, physics_hz: float, seconds: float, body: str = RE
             rt.tick()
         renderer = Renderer(backend, video_px, rt.agents.presets) if video_px else None
         every = int(round(1 / (backend.scene.camera.fps * rt.period_s)))  # ticks per video frame
+        mapping = backend.puppet.map(rt.joint_names)
+        arms = [j for j, spec in enumerate(backend.joints)
+                if spec.name[2:].startswith(("clavicle", "shoulder", "elbow", "wrist"))]
+        lags = []
         ticks = int(round(seconds / rt.period_s))
         start = time.perf_counter()
         for k in range(ticks):
             rt.tick()
             if renderer is not None and k % every == 0:
                 renderer.frame(every * rt.period_s)
-        wall = time.perf_counter() - start
+            lags.append(np.abs(rt.measured_rad - mapping(rt.targets_rad))[:, arms])
+        wall = time.perf_counter() - start  # the lag's arithmetic is in it: microseconds a tick
         slip = backend.slip()
     finally:
         rt.close()
-    return ticks * rt.period_s / wall, slip
+    return ticks * rt.period_s / wall, slip, float(np.percentile(np.concatenate(lags), 99))
 
 
 def physics_step_s(n: int, body: str = REDUCED, physical: int | None = None, steps: int = 200) -> float:
@@ -215,10 +233,11 @@ def main() -> None:
     for n, seconds in SIM_SECONDS.items():
         speed, slip = simulated_per_wall(n, scene_hz, seconds)
         print(_row(REDUCED, n, scene_hz, speed, slip), flush=True)
-    print(f"ten puppets at other physics rates (the {SCENE}'s was chosen from these)")
+    print(f"ten puppets at other physics rates (the {SCENE}'s was chosen from these; the arms' lag: 99th percentile "
+          "of how far they trail their targets)")
     for hz in OTHER_RATES_HZ:
         speed, slip = simulated_per_wall(10, hz, SIM_SECONDS[10])
-        print(_row(REDUCED, 10, hz, speed, slip), flush=True)
+        print(_row(REDUCED, 10, hz, speed, slip, f"arms' lag {arm_lag_rad(hz):.3f} rad"), flush=True)
 
     print("physics alone: one bare pybullet step, best of five runs")
     dofs = {body: len(SimBackend(body=body).joints) for body in (REDUCED, FULL)}  # no simulator yet

@@ -1,4 +1,5 @@
-"""The puppet's URDF, generated from the skeleton (``configs/bodies/puppet.yaml``) and its physique.
+"""The puppet's URDF, generated from its body's skeleton (``sim.puppet``: the reduced body or the canonical
+skeleton, ``configs/bodies/``) and its physique.
 
 One revolute joint per skeleton DOF, named as the DOF (``l_shoulder_pitch``), so the
 simulator and a servo rig share joint semantics. A skeleton joint with several DOFs

@@ -2,9 +2,10 @@
 # a bench and a sign, things that draw a look-around glance. World metres: x along the
 # sidewalk, y across it (the road on -y, shops on +y), z up; angles in degrees; colours RGBA 0..1.
 physics_hz: 60                # a crowd trades physics steps for speed (the puppet's default is 240). Ten walkers'
-                              # stance feet slide 1.1 mm/s at 60 Hz, 0.5 at 120, 2.8 at 30 (bench/bench_sim.py,
-                              # SimBackend.slip(); the bound is 10 mm/s). Not 30: it would allow only tick rates
-                              # dividing 30 Hz, and the arms trail their targets twice as far (p99 0.16 rad, 0.09 at 60)
+                              # stance feet slide 1.1 mm/s at 60 Hz, 0.5 at 120, 2.8 at 30 (SimBackend.slip(); the
+                              # bound is 10 mm/s; bench/bench_sim.py). Not 30, though within the bound: it allows only
+                              # tick rates dividing 30 Hz, and the arms trail their targets twice as far (99th
+                              # percentile 0.093 rad, against 0.051 at 60; the same benchmark)
 ground: {size: [120.0, 60.0], color: [0.45, 0.52, 0.38, 1.0]}   # the verge beyond everything
 
 strips:                       # boxes on the ground, not look targets: centre [x, y], size [x, y], height (m, default 0.004)
