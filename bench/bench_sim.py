@@ -116,7 +116,8 @@ def motors_off_step_s(n: int, physical: int, steps: int = 100) -> float:
     try:
         for _ in range(WARMUP_TICKS):
             rt.tick()
-        c, index = backend.client, backend._index
+        c = backend.client
+        index = list(range(pb.getNumJoints(backend.bodies[0], physicsClientId=c)))  # a revolute joint per DOF
         held = []
         for body in backend.bodies[physical:]:
             pb.setJointMotorControlArray(body, index, pb.VELOCITY_CONTROL, targetVelocities=[0.0] * len(index),

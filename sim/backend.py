@@ -251,8 +251,8 @@ class SimBackend:
         segment and colour), nothing for the physics step to do; (joint index, body id) each.
 
         Cheapest of what was measured (bench/bench_sim.py): a puppet's own multibody with its motors off still
-        costs the step a quarter of what a driven one does (its 46 free joints), and resetting its joints each
-        step costs as much again; these bodies cost the step next to nothing and are posed once a tick.
+        costs the step a quarter of what a driven one does (its 46 free joints), and setting its joints back
+        after each step half as much again; these bodies cost the step next to nothing and are posed once a tick.
         """
         import pybullet as pb
 
@@ -267,7 +267,7 @@ class SimBackend:
             for color, parts in by_color.items():
                 for first in range(0, len(parts), _SHAPES_PER_BODY):
                     chunk = parts[first:first + _SHAPES_PER_BODY]
-                    shape = pb.createVisualShapeArray(
+                    visual = pb.createVisualShapeArray(
                         shapeTypes=[geometry[kind] for kind, *_ in chunk],
                         halfExtents=[[d / 2 for d in dims] if kind == "box" else [0.0] * 3 for kind, dims, *_ in chunk],
                         radii=[0.0 if kind == "box" else dims[0] for kind, dims, *_ in chunk],
@@ -275,7 +275,7 @@ class SimBackend:
                         visualFramePositions=[centre.tolist() for _, _, centre, _ in chunk],
                         visualFrameOrientations=[pb.getQuaternionFromEuler(rpy(rot)) for *_, rot in chunk],
                         physicsClientId=c)
-                    body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=shape,
+                    body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
                                               physicsClientId=c)
                     pb.changeVisualShape(body, -1, rgbaColor=palette[color], physicsClientId=c)
                     out.append((j, body))

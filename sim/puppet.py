@@ -7,10 +7,11 @@ into one joint each: each DOF of a merged joint is driven as the sum of the same
 its canonical joints, through the same ``JointMap`` a servo rig uses (each body joint =
 sum of scale x canonical joint + offset; here every scale is 1 and every offset 0), and
 its limits and velocity limit are what those sums can reach (``mapped_spec``). A merged
-joint sits where the first of its chain does; its link carries the chain's segments
-(shapes and masses, where they are at rest), so the body looks the same and, at rest,
-every joint is exactly where the canonical skeleton has it. Every canonical joint not
-merged is a joint of the body, driven one to one.
+joint sits at the middle of its chain (the mean of its joints' rest positions: there one
+turn moves what is above the chain as the chain's spread turn does, to first order); its
+link carries the chain's segments (shapes and masses, where they are at rest), so the body
+looks the same and, at rest, every joint the two share is exactly where the canonical
+skeleton has it. Every canonical joint not merged is a joint of the body, driven one to one.
 
 Where it sits: ``SimBackend`` loads a ``Puppet`` at construction (no simulator), builds
 its URDF from ``skeleton`` and ``physique`` (``sim.urdf``), and maps each tick's

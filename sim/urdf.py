@@ -87,10 +87,15 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
 
     effort = {name: n.number(0.0, 10000.0, lo_open=True)
               for name, n in per_joint(root["effort_nm"], every=True).items()}
-    gain = motor["position_gain"].number(0.0, 1.0, lo_open=True)
-    gains = {name: gain for name in names} | {
-        name: n.number(0.0, 1.0, lo_open=True)
-        for name, n in per_joint(motor.get("position_gain_per_joint", {}), every=False).items()}
+
+    def gains() -> dict[str, float]:
+        """Kp per joint: the motor's position_gain but where position_gain_per_joint says otherwise (read where the
+        Physique is made, beside the motor's other values, so errors are found in the order of the file)."""
+        gain = motor["position_gain"].number(0.0, 1.0, lo_open=True)
+        return {name: gain for name in names} | {
+            name: n.number(0.0, 1.0, lo_open=True)
+            for name, n in per_joint(motor.get("position_gain_per_joint", {}), every=False).items()}
+
     masses: dict[str, float] = {}
     shapes: dict[str, tuple[Shape, ...]] = {}
     for name, node in per_joint(root["segments"], every=False).items():
@@ -105,7 +110,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
         masses[name] = masses.get(name, 0.0) + torso["mass"].number(0.0, 1.0, lo_open=True) * total_kg / len(spine)
     return Physique(
         body=root["body"].string(), physics_hz=root["physics_hz"].number(30.0, 10000.0),
-        position_gain=gains,
+        position_gain=gains(),
         velocity_gain=motor["velocity_gain"].number(0.0, 10.0),
         limit_margin_rad=motor["limit_margin_rad"].number(0.0, 0.05),
         light_link_kg=root["light_link_kg"].number(0.0, 10.0, lo_open=True),
