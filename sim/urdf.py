@@ -1,4 +1,5 @@
-"""The puppet's URDF, generated from the skeleton (``configs/bodies/puppet.yaml``) and its physique.
+"""The puppet's URDF, generated from its body's skeleton (``sim.puppet``: the reduced body or the canonical
+skeleton, ``configs/bodies/``) and its physique.
 
 One revolute joint per skeleton DOF, named as the DOF (``l_shoulder_pitch``), so the
 simulator and a servo rig share joint semantics. A skeleton joint with several DOFs
@@ -47,7 +48,7 @@ class Physique:
 
     body: str
     physics_hz: float
-    position_gain: float
+    position_gain: dict[str, float]       # joint name -> Kp of each of its DOFs (pybullet's positionGain)
     velocity_gain: float
     limit_margin_rad: float               # motor targets stay this far inside the joint limits
     light_link_kg: float
@@ -65,7 +66,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
     scale = skeleton.height_m / root["reference_height_m"].number(0.5, 2.5)
     total_kg = root["mass_kg"].number(1.0, 500.0)
     motor = root["motor"]
-    motor.mapping(allowed=("position_gain", "velocity_gain", "limit_margin_rad"))
+    motor.mapping(allowed=("position_gain", "position_gain_per_joint", "velocity_gain", "limit_margin_rad"))
     colors = {name: node.rgba() for name, node in root["colors"].items()}
     names = [j.name for j in skeleton.joints]
     spine = {skeleton.joints[j].name for j in skeleton.spine}
@@ -86,6 +87,15 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
 
     effort = {name: n.number(0.0, 10000.0, lo_open=True)
               for name, n in per_joint(root["effort_nm"], every=True).items()}
+
+    def gains() -> dict[str, float]:
+        """Kp per joint: the motor's position_gain but where position_gain_per_joint says otherwise (read where the
+        Physique is made, beside the motor's other values, so errors are found in the order of the file)."""
+        gain = motor["position_gain"].number(0.0, 1.0, lo_open=True)
+        return {name: gain for name in names} | {
+            name: n.number(0.0, 1.0, lo_open=True)
+            for name, n in per_joint(motor.get("position_gain_per_joint", {}), every=False).items()}
+
     masses: dict[str, float] = {}
     shapes: dict[str, tuple[Shape, ...]] = {}
     for name, node in per_joint(root["segments"], every=False).items():
@@ -100,7 +110,7 @@ def load_physique(skeleton: Skeleton, name_or_path: str | Path = "puppet_physiqu
         masses[name] = masses.get(name, 0.0) + torso["mass"].number(0.0, 1.0, lo_open=True) * total_kg / len(spine)
     return Physique(
         body=root["body"].string(), physics_hz=root["physics_hz"].number(30.0, 10000.0),
-        position_gain=motor["position_gain"].number(0.0, 1.0, lo_open=True),
+        position_gain=gains(),
         velocity_gain=motor["velocity_gain"].number(0.0, 10.0),
         limit_margin_rad=motor["limit_margin_rad"].number(0.0, 0.05),
         light_link_kg=root["light_link_kg"].number(0.0, 10.0, lo_open=True),
@@ -165,7 +175,7 @@ def _z_onto(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _rpy(rot: np.ndarray) -> np.ndarray:
+def rpy(rot: np.ndarray) -> np.ndarray:
     """URDF roll, pitch, yaw (fixed axes x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll))."""
     return euler(rot[None], (2, 1, 0))[0, ::-1]
 
@@ -174,7 +184,7 @@ def _f(values: object) -> str:
     return " ".join(f"{float(v):.6g}" for v in np.atleast_1d(values))
 
 
-def _primitives(shape: Shape) -> list[tuple[str, tuple[float, ...], np.ndarray, np.ndarray]]:
+def primitives(shape: Shape) -> list[tuple[str, tuple[float, ...], np.ndarray, np.ndarray]]:
     """URDF primitives (kind, dimensions, centre, rotation) of a shape: a capsule is a cylinder and two spheres."""
     if shape.kind != "capsule":
         return [(shape.kind, shape.size_m, shape.at_m, shape.rotation)]
@@ -206,7 +216,7 @@ def _bounds(shapes: tuple[Shape, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounding box (lo, hi) of a segment's shapes, for its inertia."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for shape in shapes:
-        for kind, dims, centre, rot in _primitives(shape):
+        for kind, dims, centre, rot in primitives(shape):
             half = _half_extent(kind, dims, rot)
             lo, hi = np.minimum(lo, centre - half), np.maximum(hi, centre + half)
     return lo, hi
@@ -260,8 +270,8 @@ def _link(name: str, mass_kg: float, shapes: tuple[Shape, ...], collision: bool)
              f'<mass value="{_f(mass_kg)}"/>',
              f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/>', "</inertial>"]
     for shape in shapes:
-        for kind, dims, centre, rot in _primitives(shape):
-            origin, geometry = f'<origin xyz="{_f(centre)}" rpy="{_f(_rpy(rot))}"/>', _geometry(kind, dims)
+        for kind, dims, centre, rot in primitives(shape):
+            origin, geometry = f'<origin xyz="{_f(centre)}" rpy="{_f(rpy(rot))}"/>', _geometry(kind, dims)
             lines += ["<visual>", origin, "<geometry>", geometry, "</geometry>",
                       f'<material name="{shape.color}"/>', "</visual>"]
             if collision and not shape.visual_only:
