@@ -65,6 +65,7 @@ _log = logging.getLogger("amble.sim")
 _SHAPES_PER_BODY = 16      # the most shapes pybullet keeps of one visual shape array (sim/scene.py)
 _STANCE_SETTLE_S = 1.0     # slip is not counted while the puppets catch up with their first pose
 _STANCE_FOOT_M = 0.03      # a foot this close to the ground (sole height) can be the stance foot
+_PUT_M = 0.5               # a pelvis this far from the last tick's is put there (a crowd's newcomer), not walked
 
 
 @contextlib.contextmanager
@@ -244,6 +245,7 @@ class SimBackend:
         self._walked_m = 0.0
         self._walked_s = 0.0
         self._last_root_xy = self._root[:n_physical, :2].copy()
+        self._put = np.zeros(n_physical, dtype=bool)
         self._pose_kinematic()
 
     def _segments(self, agent: int) -> list[tuple[int, int]]:
@@ -323,9 +325,13 @@ class SimBackend:
     # -- the tick ---------------------------------------------------------------------------------
     def set_root(self, root_m: np.ndarray, heading_rad: np.ndarray) -> None:
         """Where the walk puts each pelvis this tick: root_m (n_agents, 3) world m, heading_rad (n_agents,).
-        The bases travel there during the next ``advance``."""
-        self._root = np.array(root_m, dtype=float)
-        self._heading = np.array(heading_rad, dtype=float)
+        The bases travel there during the next ``advance``, but for one put somewhere new (a crowd's newcomer at
+        an entrance): it is there at once, and its feet's jump is not counted as slip."""
+        root_m, heading_rad = np.array(root_m, dtype=float), np.array(heading_rad, dtype=float)
+        put = np.linalg.norm(root_m[:, :2] - self._root[:, :2], axis=1) > _PUT_M
+        self._root_before[put], self._heading_before[put] = root_m[put], heading_rad[put]
+        self._put = put[self.is_physical]
+        self._root, self._heading = root_m, heading_rad
 
     def write(self, targets_rad: np.ndarray) -> None:
         """targets_rad: (n_agents, n_joints given to open). Clamped to limits and rate-limited, then mapped onto the
@@ -415,7 +421,7 @@ class SimBackend:
         rows = np.arange(len(physical))
         xy = feet[rows, lower, :2]
         grounded = feet[rows, lower, 2] <= _STANCE_FOOT_M  # the ground is z = 0
-        same = (lower == self._stance) & grounded
+        same = (lower == self._stance) & grounded & ~self._put
         if self._t_s > _STANCE_SETTLE_S and same.any():
             slide = np.linalg.norm(xy - self._stance_xy, axis=1)[same]
             self._slip_m += float(slide.sum())
@@ -423,7 +429,7 @@ class SimBackend:
             self._slip_speeds.append(slide / dt_s)
         root_xy = self._root[physical, :2]
         if self._t_s > _STANCE_SETTLE_S:
-            self._walked_m += float(np.linalg.norm(root_xy - self._last_root_xy, axis=1).sum())
+            self._walked_m += float(np.linalg.norm(root_xy - self._last_root_xy, axis=1)[~self._put].sum())
             self._walked_s += dt_s * len(physical)
         self._last_root_xy = root_xy.copy()
         self._stance, self._stance_xy = np.where(grounded, lower, -1), xy

@@ -129,3 +129,16 @@ def test_slots_are_reused_over_ten_minutes(tmp_path: Path) -> None:
     assert cancelled and cancelled <= changes
     at = {(e["t"], e["agent"]): i for i, e in enumerate(lines) if e["event"] == "entered"}
     assert all(i < at[e["t"], e["agent"]] for i, e in enumerate(lines) if e["event"] == "cancelled")  # the old one's
+
+
+def test_puppets_follow_the_crowd_with_planted_feet_and_newcomers_are_put_not_dragged() -> None:
+    """The sim backend under the crowd: people leave and come (their puppets put at the entrance at once, not
+    swept there), and the stance feet, measured in pybullet, slide under 10 mm/s."""
+    rt = build("neutral", 8, seed=3, rate_hz=30.0, backend="sim", scene="sidewalk")
+    with rt:
+        for _ in range(40 * 30):
+            rt.tick()
+        slip = rt.backend.slip()
+        newcomers = int(rt.person.max()) + 1 - 8
+    assert newcomers >= 2
+    assert slip.stance_s > 100 and slip.mean_m_s < 0.010, slip
