@@ -13,7 +13,8 @@ Control rate 30 Hz; microseconds per tick, best of three passes.
 Flow: the sidewalk itself for ten simulated minutes with 20 and 40 pedestrians (runtime,
 animation, navigation; no physics), measured from the walks' pelvis positions: how many
 people passed, the closest two pelvis centres ever came, and the share of person-seconds
-spent closer than 0.3 m to someone.
+spent closer than 0.3 m to someone (a slot whose person left and waits for room at an entrance
+holds no one and is left out; the slot-seconds spent so are counted).
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def navigation_us(scene: Scene, n: int, ticks: int) -> tuple[float, int]:
         if k == WARMUP_TICKS:
             began = time.perf_counter()
         steering = crowd.step(dt, xy, heading, pace, rng)
-        xy = crowd._at.copy()  # the bodies are where the navigation is
+        xy = crowd.at_m  # the bodies are where the navigation is
         left += len(steering.left)
     return (time.perf_counter() - began) / ticks * 1e6, left
 
@@ -83,7 +84,7 @@ def full_us(scene: Scene, n: int, ticks: int) -> float:
 
 def flow(n: int, seconds: float, seed: int = 1) -> tuple[int, float, float, int]:
     """People passed, the smallest pelvis distance (m), the share of person-ticks within 0.3 m of someone,
-    ticks a slot waited for room at an entrance."""
+    and the slot-seconds spent empty (whoever left waiting for room at an entrance for a newcomer)."""
     rt = build("neutral,happy,sad,worried,angry,speaker", n, seed=seed, rate_hz=RATE_HZ, backend=None,
                scene="sidewalk")
     closest, close, waited, rows = np.inf, 0, 0, np.arange(n)
@@ -98,7 +99,7 @@ def flow(n: int, seconds: float, seed: int = 1) -> tuple[int, float, float, int]
             closest = min(closest, float(apart.min()))
             close += int((apart.min(axis=1) < 0.3).sum())
             waited += int(empty.sum())
-    return int(rt.person.max()) + 1, closest, close / (n * int(seconds * RATE_HZ)), waited
+    return int(rt.person.max()) + 1, closest, close / (n * int(seconds * RATE_HZ)), waited / RATE_HZ
 
 
 def main() -> None:
@@ -117,10 +118,10 @@ def main() -> None:
         whole = min(full_us(scene, n, FULL_TICKS.get(n, 15)) for _ in range(3))
         print(f"{n:>12}{nav:>20,.0f}{nav / n:>15.1f}{whole:>15,.0f}{nav / whole:>17.0%}{left:>6}")
     print(f"\nflow: the sidewalk for {args.minutes:g} simulated minutes, pelvis positions of the walks")
-    print(f"{'pedestrians':>12}{'people passed':>15}{'closest m':>11}{'within 0.3 m':>14}{'waits':>7}")
+    print(f"{'pedestrians':>12}{'people passed':>15}{'closest m':>11}{'within 0.3 m':>14}{'empty slot s':>14}")
     for n in args.flow:
-        people, closest, close, waits = flow(n, 60.0 * args.minutes)
-        print(f"{n:>12}{people:>15}{closest:>11.2f}{close:>14.3%}{waits:>7}")
+        people, closest, close, empty_s = flow(n, 60.0 * args.minutes)
+        print(f"{n:>12}{people:>15}{closest:>11.2f}{close:>14.3%}{empty_s:>14.1f}")
 
 
 if __name__ == "__main__":

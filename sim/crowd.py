@@ -144,8 +144,7 @@ class Crowd:
         self._slot: dict[int, int] = {}
         self._at = np.zeros((n_agents, 2))  # JuPedSim's positions
         self._seed = 0
-        self._error = np.zeros(n_agents)
-        self.waits = 0  # ticks a slot stood empty because no entrance had room (for the benchmark and status)
+        self._error = np.zeros(n_agents)  # each body's heading error toward its agent, the last tick
 
     # -- before the run ---------------------------------------------------------------------------
     def placement(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +222,7 @@ class Crowd:
         # faster than a body can follow: the others avoid where the body is, not only where the agent went.
         hold = np.clip(1.0 - (lead - f.lead_m) / f.hold_m, 0.0, 1.0) * np.clip(np.cos(self._error), f.turning_pace,
                                                                                1.0)
-        for agent in np.flatnonzero(self._id >= 0):
+        for agent in np.flatnonzero(~self.waiting):
             if pace_m_s[agent] > 0:  # 0 before the walk's first tick: JuPedSim's default pace meanwhile
                 self._sim.agent(int(self._id[agent])).model.desired_speed = float(pace_m_s[agent] * hold[agent])
         before = self._at.copy()
@@ -245,11 +244,16 @@ class Crowd:
         speed = np.maximum(along + np.einsum("ni,ni->n", lag, fwd) / f.position_gain_s, 0.0)
         turn = error / f.turn_time_s
         self._error = error
-        waiting = self._id < 0  # who left walks on, off the end of the walkway, till a newcomer takes the slot
+        waiting = self.waiting  # who left walks on, off the end of the walkway, till a newcomer takes the slot
         speed[waiting], turn[waiting] = np.nan, 0.0
         for c in entered:
             speed[c.agent], turn[c.agent] = 0.0, 0.0
         return Steering(speed, turn, tuple(left), tuple(entered))
+
+    @property
+    def at_m(self) -> np.ndarray:
+        """(n, 2) where each slot's JuPedSim agent is (a copy)."""
+        return self._at.copy()
 
     @property
     def waiting(self) -> np.ndarray:
@@ -261,8 +265,8 @@ class Crowd:
         cfg = self.cfg
         out = []
         gap = 2 * cfg.radius_m + cfg.clearance_m
-        for agent in np.flatnonzero(self._id < 0):
-            others = np.vstack([self._at[self._id >= 0], np.delete(root_xy, agent, axis=0)])
+        for agent in np.flatnonzero(self.waiting):
+            others = np.vstack([self._at[~self.waiting], np.delete(root_xy, agent, axis=0)])
             start = self._draw_end(rng)
             for end in [start, *(e for e in range(len(cfg.ends)) if e != start)]:
                 a, b = cfg.ends[end].enter_m
@@ -271,7 +275,6 @@ class Crowd:
                 if spot is not None:
                     break
             else:
-                self.waits += 1
                 continue
             exits = [e for e in range(len(cfg.ends)) if e != end]
             shares = np.array([cfg.ends[e].share for e in exits]) + 1e-12
