@@ -48,7 +48,7 @@ from .loop_side import MAX_BODIES
 
 TIMELINE_S = 30.0     # the plan tab's timeline
 _CAMERA_OFFSET_M = np.array([3.0, -3.5, 1.4])  # from the agent followed: ahead and to its right
-_TOUCHED_S = 1.5      # a control the user moved is not overwritten for this long
+_TOUCHED_S = 10.0     # a control the user moved is not overwritten until the run shows its value, or this long
 _RESOURCES = [r for r in SINGLE if r is not Resource.LEGS]
 _log = logging.getLogger("amble.panel")
 
@@ -84,10 +84,16 @@ class _View:
         self.agent = 0
         self.style = "neutral"
         self.handles: dict[str, Any] = {}
-        self.touched: dict[str, float] = {}  # control -> when the user last moved it
+        self.touched: dict[str, tuple[float, object]] = {}  # control -> when the user last moved it, to what
 
-    def fresh(self, name: str) -> bool:
-        return time.monotonic() - self.touched.get(name, -1e9) > _TOUCHED_S
+    def fresh(self, name: str, value: object) -> bool:
+        """Whether the run's ``value`` may be shown in the control: not while the user's own change is on its
+        way (a busy loop may take seconds to apply it: showing the older value would undo their next step)."""
+        when, wanted = self.touched.get(name, (-1e9, None))
+        if value == wanted or time.monotonic() - when > _TOUCHED_S:
+            self.touched.pop(name, None)
+            return True
+        return False
 
     def say(self, title: str, body: str, ok: bool = True) -> None:
         self.client.add_notification(title, body, auto_close_seconds=4.0 if ok else 8.0,
@@ -307,8 +313,8 @@ class Panel:
             def changed(ev: Any) -> None:
                 if ev.client is None:  # the panel itself showing the agent's value
                     return
-                view.touched[name] = time.monotonic()
                 value = ev.target.value
+                view.touched[name] = (time.monotonic(), round(value, 2) if isinstance(value, float) else value)
                 if name in SETTABLE:
                     tried(name, lambda: self.control.update(view.agent, {name: value}))
                 else:
@@ -378,11 +384,11 @@ class Panel:
         if agent is not None:
             h["preset"].content = f"preset **{agent['preset']}**"
             for name in SETTABLE:
-                if view.fresh(name):
-                    _show(h[name], round(agent["params"][name], 2))
+                if view.fresh(name, shown := round(agent["params"][name], 2)):
+                    _show(h[name], shown)
             for name in ("role", "dominant", "handedness"):
-                if view.fresh(name):
-                    _show(h[name], round(agent[name], 2) if name == "handedness" else agent[name])
+                if view.fresh(name, shown := round(agent[name], 2) if name == "handedness" else agent[name]):
+                    _show(h[name], shown)
             h["rates"].content = _rate_bars(agent["rates_hz"], frame["base_rates_hz"][view.agent])
             h["queue"].content = _queue_table(agent)
             pending = tuple(f"{p['par']} {p['action']}" for p in agent["pending"] if p["queue"] == "planned")
