@@ -116,8 +116,9 @@ def test_plan_returns_the_par_and_cancel_withdraws_it_while_pending(served: Serv
     def queues() -> tuple[list, list]:
         agent = served.state()["agents"][2]
         return [p["par"] for p in agent["running"]], [p for p in agent["pending"]]
-    running, pending = _wait_for(lambda: (q := queues())[0] and q)
-    assert first.json()["par"] in running  # the first holds the head; the second waits for it
+    # The first starts once the head is free (a subconscious action of the agent's may hold it a few seconds);
+    # it then holds the head for a minute, and the second waits for it.
+    running, pending = _wait_for(lambda: first.json()["par"] in (q := queues())[0] and q)
     waiting = next(p for p in pending if p["par"] == par)
     assert waiting["gives_up_in_s"] > 0 and waiting["urgency"] >= 0 and waiting["resources"]
     assert served.http.delete(f"/api/agents/2/plan/{par}").status_code == 204
