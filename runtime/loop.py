@@ -92,7 +92,8 @@ class Runtime:
             self.backend.open(self.animation.joints, self.agents.n, self.period_s)
         if self.navigation is not None and not self._open:
             try:
-                self.navigation.open(self.period_s, self.animation.root()[0][:, :2], self.animation.root()[1])
+                root, heading = self.animation.root()
+                self.navigation.open(self.period_s, root[:, :2], heading)
             except BaseException:
                 self.close()
                 raise
@@ -277,12 +278,11 @@ class Runtime:
         """The crowd's tick: who left, who came in (a new person, drawn afresh, in the slot: the PARs of the
         one before cancelled, its body standing at the entrance), then every walk steered after the navigation.
         Returns the cancellations, traced here: before the newcomer's ``entered`` line, as the one before's."""
+        root, heading = self.animation.root()
         if self._k == steps and self.trace is not None:  # the first tick: the first people came in at 0
-            root, heading = self.animation.root()
             for agent in range(self.agents.n):
                 self.trace.person(0.0, agent, int(self.person[agent]), "entered", root[agent, :2],
                                   float(heading[agent]), self.agents.describe(agent))
-        root, heading = self.animation.root()
         nav: Steering = self.navigation.step(dt_s, root[:, :2], heading, self.animation.pace_m_s(), self.rng)
         for agent in nav.left:
             if self.trace is not None:
